@@ -1,0 +1,311 @@
+//! Contact laws: linear spring–dashpot and Hertz–Mindlin (LIGGGHTS
+//! `model hertz tangential history`), both with a Cundall–Strack tangential
+//! spring, and the per-interaction-pair parameter table.
+//!
+//! Conventions (spec §1.1): `n` points from the partner (particle j or the wall)
+//! to particle i, overlap `delta > 0`, `vn = v_c·n < 0` when approaching, force
+//! `F = Fn n + Ft` acts on i.
+//!
+//! **Damping/clipping treatment (decision).** The normal force is *not* clipped
+//! by default: `Fn = kn δ − γn vn` may turn slightly attractive at the very end
+//! of a contact, and the contact ends at δ = 0. With this treatment the damping
+//! ratios below reproduce the input restitution exactly (linear law: the damped
+//! oscillator; Hertz: the Tsuji/LIGGGHTS √(5/6) form is exact, spec §1.3 item 6),
+//! which the restitution tests check to 1 %. Clipping (`Fn ≥ 0`) is available
+//! as [`ContactOptions::limit_force`]; it raises the effective restitution
+//! (0.71 → 0.727, 0.1 → 0.253, spec §1.2), exactly like LIGGGHTS `limitForce on`.
+
+use crate::math::{Dim, Vector};
+
+/// Which force law computes the stiffnesses.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum LawKind {
+    /// Constant stiffnesses `kn`, `kt` (N/m), viscous damping from restitution.
+    Linear,
+    /// Hertz normal, Mindlin tangential stiffness growing with √(R* δ).
+    HertzMindlin,
+}
+
+/// Material of a particle or wall.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Material {
+    /// kg/m³ (for 2D disks with a disk mass model: kg/m³ times the thickness).
+    pub density: f64,
+    /// Pa; `f64::INFINITY` makes a rigid body.
+    pub youngs_modulus: f64,
+    pub poisson_ratio: f64,
+}
+
+/// How the tangential dashpot is chosen for the linear law.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum TangentialDamping {
+    /// γt = 2 ζ √(m* kt) (spec CHOICE, default).
+    FromKt,
+    /// γt = γn (LIGGGHTS `model hooke`).
+    EqualNormal,
+    /// No tangential dashpot.
+    None,
+}
+
+/// Damping ratio ζ of the linear oscillator whose restitution is `e`.
+pub fn damping_ratio(e: f64) -> f64 {
+    if e <= 0.0 {
+        return 1.0;
+    }
+    let l = e.ln();
+    -l / (std::f64::consts::PI * std::f64::consts::PI + l * l).sqrt()
+}
+
+/// Restitution of a linear oscillator with damping ratio ζ < 1.
+pub fn restitution_of(zeta: f64) -> f64 {
+    (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp()
+}
+
+/// Resolved parameters of one interaction pair (species a, species b).
+/// Interpretation depends on [`LawKind`]:
+/// - linear: `kn`, `kt` in N/m; `cn = 2ζn√kn`, `ct = 2ζt√kt` so that γ = c √m*;
+/// - Hertz: `kn = 4/3 Y*`, `kt = 8 G*`; `cn = −2√(5/6) β √(2Y*)`,
+///   `ct = −2√(5/6) β √(8G*)` so that γ = c √(m* √(R* δ)).
+#[derive(Copy, Clone, Debug, PartialEq, Default)]
+pub struct PairParams {
+    pub kn: f64,
+    pub kt: f64,
+    pub cn: f64,
+    pub ct: f64,
+    pub mu: f64,
+}
+
+/// Input for one pair of the table, before resolution.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct PairSpec {
+    pub restitution: f64,
+    pub friction: f64,
+    /// Linear law: N/m.
+    pub kn: Option<f64>,
+    /// Linear law: N/m (defaults to `kt_over_kn · kn`).
+    pub kt: Option<f64>,
+    pub kt_over_kn: f64,
+    pub tangential_damping: TangentialDamping,
+}
+
+impl PairParams {
+    /// Linear spring–dashpot pair.
+    pub fn linear(
+        kn: f64,
+        kt: f64,
+        restitution: f64,
+        friction: f64,
+        td: TangentialDamping,
+    ) -> Self {
+        let z = damping_ratio(restitution);
+        let cn = 2.0 * z * kn.sqrt();
+        let ct = match td {
+            TangentialDamping::FromKt => 2.0 * z * kt.sqrt(),
+            TangentialDamping::EqualNormal => cn,
+            TangentialDamping::None => 0.0,
+        };
+        PairParams {
+            kn,
+            kt,
+            cn,
+            ct,
+            mu: friction,
+        }
+    }
+
+    /// Hertz–Mindlin pair from two materials (spec §1.3, LIGGGHTS formulas).
+    pub fn hertz(a: &Material, b: &Material, restitution: f64, friction: f64) -> Self {
+        let ys = effective_youngs(a, b);
+        let gs = effective_shear(a, b);
+        let l = restitution.max(1e-300).ln();
+        let beta = l / (l * l + std::f64::consts::PI * std::f64::consts::PI).sqrt();
+        let s56 = (5.0f64 / 6.0).sqrt();
+        PairParams {
+            kn: 4.0 / 3.0 * ys,
+            kt: 8.0 * gs,
+            cn: -2.0 * s56 * beta * (2.0 * ys).sqrt(),
+            ct: -2.0 * s56 * beta * (8.0 * gs).sqrt(),
+            mu: friction,
+        }
+    }
+}
+
+/// Y* = 1/((1−ν₁²)/Y₁ + (1−ν₂²)/Y₂).
+pub fn effective_youngs(a: &Material, b: &Material) -> f64 {
+    1.0 / ((1.0 - a.poisson_ratio * a.poisson_ratio) / a.youngs_modulus
+        + (1.0 - b.poisson_ratio * b.poisson_ratio) / b.youngs_modulus)
+}
+
+/// G* = 1/(2(2−ν₁)(1+ν₁)/Y₁ + 2(2−ν₂)(1+ν₂)/Y₂).
+pub fn effective_shear(a: &Material, b: &Material) -> f64 {
+    1.0 / (2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio) / a.youngs_modulus
+        + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus)
+}
+
+/// Symmetric table of [`PairParams`] over `n` species.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairTable {
+    n: usize,
+    params: Vec<PairParams>,
+}
+
+impl PairTable {
+    pub fn new(n: usize) -> Self {
+        PairTable {
+            n,
+            params: vec![PairParams::default(); n * n],
+        }
+    }
+    pub fn species(&self) -> usize {
+        self.n
+    }
+    pub fn set(&mut self, a: usize, b: usize, p: PairParams) {
+        self.params[a * self.n + b] = p;
+        self.params[b * self.n + a] = p;
+    }
+    #[inline(always)]
+    pub fn get(&self, a: usize, b: usize) -> &PairParams {
+        &self.params[a * self.n + b]
+    }
+    /// Grow to `n` species, keeping existing entries.
+    pub fn resize(&mut self, n: usize) {
+        let mut t = PairTable::new(n);
+        for a in 0..self.n.min(n) {
+            for b in 0..self.n.min(n) {
+                t.params[a * n + b] = self.params[a * self.n + b];
+            }
+        }
+        *self = t;
+    }
+}
+
+/// Global switches of the contact model.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ContactOptions {
+    pub law: LawKind,
+    /// Clip the normal force at zero (no attraction); see the module doc.
+    pub limit_force: bool,
+}
+
+impl Default for ContactOptions {
+    fn default() -> Self {
+        ContactOptions {
+            law: LawKind::Linear,
+            limit_force: false,
+        }
+    }
+}
+
+/// Geometry and kinematics of one touching contact, prepared by the caller.
+pub struct ContactInput<D: Dim> {
+    /// Unit normal from partner to particle i.
+    pub n: D::V,
+    /// Overlap (> 0).
+    pub delta: f64,
+    /// Relative velocity of i with respect to the partner at the contact point.
+    pub vc: D::V,
+    /// Effective mass.
+    pub mstar: f64,
+    /// Effective radius (Hertz only).
+    pub rstar: f64,
+}
+
+/// Result of the kernel: the force on i, its tangential part, and flags.
+pub struct ContactOutput<D: Dim> {
+    pub force: D::V,
+    pub ft: D::V,
+    pub fn_mag: f64,
+    pub sliding: bool,
+}
+
+/// The contact kernel shared by particle–particle and particle–wall contacts.
+/// Updates the tangential spring `xi` in place (LIGGGHTS order: increment,
+/// then project onto the current tangent plane).
+#[inline(always)]
+pub fn contact_force<D: Dim, const HERTZ: bool>(
+    p: &PairParams,
+    limit_force: bool,
+    dt: f64,
+    c: &ContactInput<D>,
+    xi: &mut D::V,
+) -> ContactOutput<D> {
+    let n = c.n;
+    let vn = c.vc.dot(n);
+    let vt = c.vc - n * vn;
+    let (kn, kt, gn, gt) = if HERTZ {
+        let s = (c.rstar * c.delta).sqrt();
+        let sm = (s * c.mstar).sqrt();
+        (p.kn * s, p.kt * s, p.cn * sm, p.ct * sm)
+    } else {
+        let sm = c.mstar.sqrt();
+        (p.kn, p.kt, p.cn * sm, p.ct * sm)
+    };
+    let mut fnm = kn * c.delta - gn * vn;
+    if limit_force && fnm < 0.0 {
+        fnm = 0.0;
+    }
+    // tangential spring: increment, project
+    let mut s = *xi + vt * dt;
+    s -= n * s.dot(n);
+    let fs = s * (-kt);
+    let fs2 = fs.norm2();
+    let cap = p.mu * fnm.abs();
+    let (ft, sliding) = if fs2 > cap * cap {
+        let fsm = fs2.sqrt();
+        let ft = fs * (cap / fsm);
+        s = if kt > 0.0 {
+            ft * (-1.0 / kt)
+        } else {
+            D::V::zero()
+        };
+        (ft, true)
+    } else {
+        (fs - vt * gt, false)
+    };
+    *xi = s;
+    ContactOutput {
+        force: n * fnm + ft,
+        ft,
+        fn_mag: fnm,
+        sliding,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn damping_ratio_table_of_spec() {
+        // spec §1.2 table (4 digits)
+        for (e, z) in [(0.71, 0.1084), (0.5, 0.2155), (0.1, 0.5912)] {
+            assert!((damping_ratio(e) - z).abs() < 5e-5, "e={e}");
+            assert!((restitution_of(damping_ratio(e)) - e).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn hertz_constants_of_spec_s2() {
+        // spec §1.3: Y = 5e8, ν = 0.2 (both bodies): Y* = 2.604e8, G* = 5.787e7, β = −0.0335
+        let m = Material {
+            density: 3600.0,
+            youngs_modulus: 5e8,
+            poisson_ratio: 0.2,
+        };
+        assert!((effective_youngs(&m, &m) / 2.604e8 - 1.0).abs() < 2e-4);
+        assert!((effective_shear(&m, &m) / 5.787e7 - 1.0).abs() < 2e-4);
+        let p = PairParams::hertz(&m, &m, 0.9, 0.5);
+        let beta = -p.cn / (2.0 * (5.0f64 / 6.0).sqrt() * (2.0 * effective_youngs(&m, &m)).sqrt());
+        assert!((beta + 0.0335).abs() < 5e-5, "beta={beta}");
+    }
+
+    #[test]
+    fn liggghts_hooke_bench_damping() {
+        // bench/README: kn = 1090.8, m* = m/2 (r = 1 mm, ρ = 2500), e = 0.71 → γn = 1.6381e-2
+        let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
+        let p = PairParams::linear(1090.8, 311.7, 0.71, 0.5, TangentialDamping::EqualNormal);
+        let g = p.cn * (m / 2.0).sqrt();
+        assert!((g / 1.6381e-2 - 1.0).abs() < 1e-4, "{g}");
+        assert_eq!(p.cn, p.ct);
+    }
+}

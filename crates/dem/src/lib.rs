@@ -1,0 +1,27 @@
+//! `dem` — the discrete element engine of repro.
+//!
+//! Spheres (3D) and disks (2D) from one source, generic over [`math::Dim`];
+//! linear spring–dashpot and Hertz–Mindlin contact laws with tangential
+//! history ([`contact`]); analytic walls behind the [`wall::Wall`] trait;
+//! cell + Verlet neighbour lists ([`neighbor`]); velocity-Verlet integration
+//! and bitwise-deterministic parallel force evaluation ([`world`]); random
+//! packings and settling ([`packing`]). The engine knows nothing about files,
+//! YAML, Parquet or the pipeline: output leaves through [`sink::Sink`].
+
+pub mod contact;
+pub mod error;
+pub mod math;
+pub mod neighbor;
+pub mod packing;
+pub mod rng;
+pub mod run;
+pub mod sink;
+pub mod timestep;
+pub mod wall;
+pub mod world;
+
+pub use contact::{ContactOptions, LawKind, Material, PairParams, PairTable, TangentialDamping};
+pub use error::DemError;
+pub use math::{Dim, Dim2, Dim3, Vector};
+pub use wall::{Cylinder, Plane, SurfaceMotion, Wall};
+pub use world::{ContactState, MassModel, ParticleInit, ParticleState, World, WorldConfig};

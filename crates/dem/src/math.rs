@@ -1,0 +1,211 @@
+//! Dimension-dependent vector algebra.
+//!
+//! The engine is written once, generic over [`Dim`], and monomorphised twice
+//! ([`Dim2`] for disks in the plane, [`Dim3`] for spheres). The linear type is
+//! nalgebra's `Vector2`/`Vector3`; the angular type (angular velocity, torque)
+//! is a scalar in 2D (rotation about the out-of-plane axis) and a vector in 3D.
+//! See ARCHITECTURE.md for why this beats two source trees here.
+
+use nalgebra::{Vector2, Vector3};
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+
+/// Arithmetic shared by linear and angular quantities.
+pub trait Vector:
+    Copy
+    + Send
+    + Sync
+    + Debug
+    + PartialEq
+    + Default
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<f64, Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + 'static
+{
+    /// Number of stored components.
+    const N: usize;
+    fn zero() -> Self;
+    fn dot(self, other: Self) -> f64;
+    #[inline(always)]
+    fn norm2(self) -> f64 {
+        self.dot(self)
+    }
+    #[inline(always)]
+    fn norm(self) -> f64 {
+        self.norm2().sqrt()
+    }
+    /// Component `k` (0-based).
+    fn get(self, k: usize) -> f64;
+    /// Build from components (missing ones are ignored, extra ones must be zero).
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// The three Cartesian components; 2D quantities pad with zeros in the
+    /// positions that the plane does not have (z for vectors, x and y for angular).
+    fn to3(self) -> [f64; 3];
+    fn is_finite(self) -> bool {
+        (0..Self::N).all(|k| self.get(k).is_finite())
+    }
+}
+
+impl Vector for f64 {
+    const N: usize = 1;
+    #[inline(always)]
+    fn zero() -> Self {
+        0.0
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        self * other
+    }
+    #[inline(always)]
+    fn get(self, _k: usize) -> f64 {
+        self
+    }
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    fn to3(self) -> [f64; 3] {
+        [0.0, 0.0, self]
+    }
+}
+
+impl Vector for Vector2<f64> {
+    const N: usize = 2;
+    #[inline(always)]
+    fn zero() -> Self {
+        Vector2::zeros()
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        self.x * other.x + self.y * other.y
+    }
+    #[inline(always)]
+    fn get(self, k: usize) -> f64 {
+        self[k]
+    }
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        Vector2::new(f(0), f(1))
+    }
+    fn to3(self) -> [f64; 3] {
+        [self.x, self.y, 0.0]
+    }
+}
+
+impl Vector for Vector3<f64> {
+    const N: usize = 3;
+    #[inline(always)]
+    fn zero() -> Self {
+        Vector3::zeros()
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        self.x * other.x + self.y * other.y + self.z * other.z
+    }
+    #[inline(always)]
+    fn get(self, k: usize) -> f64 {
+        self[k]
+    }
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        Vector3::new(f(0), f(1), f(2))
+    }
+    fn to3(self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
+/// A spatial dimension: 2 (disks, rotation about z) or 3 (spheres).
+pub trait Dim: Copy + Send + Sync + Debug + Default + 'static {
+    const D: usize;
+    /// Positions, velocities, forces.
+    type V: Vector;
+    /// Angular velocities and torques.
+    type A: Vector;
+    /// ω × v.
+    fn cross_av(w: Self::A, v: Self::V) -> Self::V;
+    /// a × b (a scalar in 2D).
+    fn cross_vv(a: Self::V, b: Self::V) -> Self::A;
+    /// The angular vector for a rotation rate `omega` about the unit `axis` (in 2D
+    /// only the z component of the axis counts, so an in-plane rotation is `omega`
+    /// times the axis' z sign; a 3D axis along x is not representable in 2D).
+    fn angular_about(axis: [f64; 3], omega: f64) -> Self::A;
+    /// Vector from the first `D` of three components.
+    fn vec_from3(c: [f64; 3]) -> Self::V {
+        Self::V::from_fn(|k| c[k])
+    }
+}
+
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Dim2;
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Dim3;
+
+impl Dim for Dim2 {
+    const D: usize = 2;
+    type V = Vector2<f64>;
+    type A = f64;
+    #[inline(always)]
+    fn cross_av(w: f64, v: Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(-w * v.y, w * v.x)
+    }
+    #[inline(always)]
+    fn cross_vv(a: Vector2<f64>, b: Vector2<f64>) -> f64 {
+        a.x * b.y - a.y * b.x
+    }
+    fn angular_about(axis: [f64; 3], omega: f64) -> f64 {
+        let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        if n == 0.0 { 0.0 } else { omega * axis[2] / n }
+    }
+}
+
+impl Dim for Dim3 {
+    const D: usize = 3;
+    type V = Vector3<f64>;
+    type A = Vector3<f64>;
+    #[inline(always)]
+    fn cross_av(w: Vector3<f64>, v: Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            w.y * v.z - w.z * v.y,
+            w.z * v.x - w.x * v.z,
+            w.x * v.y - w.y * v.x,
+        )
+    }
+    #[inline(always)]
+    fn cross_vv(a: Vector3<f64>, b: Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            a.y * b.z - a.z * b.y,
+            a.z * b.x - a.x * b.z,
+            a.x * b.y - a.y * b.x,
+        )
+    }
+    fn angular_about(axis: [f64; 3], omega: f64) -> Vector3<f64> {
+        let a = Vector3::new(axis[0], axis[1], axis[2]);
+        let n = a.norm();
+        if n == 0.0 {
+            Vector3::zeros()
+        } else {
+            a * (omega / n)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cross_2d_matches_3d_embedding() {
+        let w = 1.7;
+        let v = Vector2::new(0.3, -2.0);
+        let c2 = Dim2::cross_av(w, v);
+        let c3 = Dim3::cross_av(Vector3::new(0.0, 0.0, w), Vector3::new(v.x, v.y, 0.0));
+        assert_eq!([c2.x, c2.y], [c3.x, c3.y]);
+        assert_eq!(c3.z, 0.0);
+        let a = Vector2::new(1.0, 2.0);
+        let b = Vector2::new(-3.0, 0.5);
+        let z = Dim3::cross_vv(Vector3::new(a.x, a.y, 0.0), Vector3::new(b.x, b.y, 0.0));
+        assert_eq!(Dim2::cross_vv(a, b), z.z);
+    }
+}

@@ -1,0 +1,267 @@
+//! Cell lists and the Verlet (neighbour) list.
+//!
+//! Particles are binned into cubic cells of edge ≥ 2 r_max + skin by a counting
+//! sort; the cell-major order doubles as the spatial re-sorting order. The Verlet
+//! list is a half list in CSR form: row `i` holds every `j > i` within
+//! `r_i + r_j + skin`. It is rebuilt when some particle has moved more than
+//! half the skin since the last build. A reverse index (pairs by their `j`) lets
+//! the force gather visit each particle's pairs in a fixed order, which is what
+//! makes the summation bitwise identical for any thread count.
+
+use crate::math::{Dim, Vector};
+use rayon::prelude::*;
+
+/// Particles per parallel work item. Fixed (not derived from the thread count)
+/// so that work splitting never changes results.
+pub const CHUNK: usize = 256;
+
+/// Counting-sort binning of particles into a regular grid.
+#[derive(Debug, Default, Clone)]
+pub struct CellGrid {
+    pub origin: [f64; 3],
+    pub cell: f64,
+    pub dims: [usize; 3],
+    /// `cell_start[c]..cell_start[c+1]` indexes `items` for cell `c`.
+    pub cell_start: Vec<u32>,
+    /// Particle indices, cell-major (stable inside a cell).
+    pub items: Vec<u32>,
+    /// Cell of every particle.
+    pub cell_of: Vec<u32>,
+}
+
+impl CellGrid {
+    pub fn build<D: Dim>(x: &[D::V], min_cell: f64) -> CellGrid {
+        let n = x.len();
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in x {
+            let c = p.to3();
+            for k in 0..D::D {
+                lo[k] = lo[k].min(c[k]);
+                hi[k] = hi[k].max(c[k]);
+            }
+        }
+        if n == 0 {
+            lo = [0.0; 3];
+            hi = [0.0; 3];
+        }
+        let mut cell = min_cell.max(1e-300);
+        let mut dims = [1usize; 3];
+        loop {
+            let mut total = 1usize;
+            for k in 0..D::D {
+                dims[k] = (((hi[k] - lo[k]) / cell).floor() as usize).saturating_add(1);
+                total = total.saturating_mul(dims[k]);
+            }
+            // keep the grid at most a few cells per particle (escaped particles
+            // would otherwise blow the grid up)
+            if total <= 4 * n + 64 {
+                break;
+            }
+            cell *= 1.5;
+        }
+        let ncell: usize = dims.iter().product();
+        let mut cell_of = vec![0u32; n];
+        let mut count = vec![0u32; ncell + 1];
+        for (i, p) in x.iter().enumerate() {
+            let c = p.to3();
+            let mut idx = 0usize;
+            for k in (0..D::D).rev() {
+                let ck = (((c[k] - lo[k]) / cell) as usize).min(dims[k] - 1);
+                idx = idx * dims[k] + ck;
+            }
+            cell_of[i] = idx as u32;
+            count[idx + 1] += 1;
+        }
+        for c in 0..ncell {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        let mut items = vec![0u32; n];
+        for i in 0..n {
+            let c = cell_of[i] as usize;
+            items[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        CellGrid {
+            origin: lo,
+            cell,
+            dims,
+            cell_start: count,
+            items,
+            cell_of,
+        }
+    }
+
+    /// Cells adjacent to (and including) cell `c`.
+    #[inline]
+    pub fn for_neighbor_cells(&self, c: usize, dim: usize, mut f: impl FnMut(usize)) {
+        let mut coord = [0usize; 3];
+        let mut rest = c;
+        // cell index is x-fastest: idx = (z*dy + y)*dx + x
+        for k in 0..dim {
+            coord[k] = rest % self.dims[k];
+            rest /= self.dims[k];
+        }
+        let range = |k: usize| {
+            if k < dim {
+                let lo = coord[k].saturating_sub(1);
+                let hi = (coord[k] + 1).min(self.dims[k] - 1);
+                (lo, hi)
+            } else {
+                (0, 0)
+            }
+        };
+        let (z0, z1) = range(2);
+        let (y0, y1) = range(1);
+        let (x0, x1) = range(0);
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                for xx in x0..=x1 {
+                    f((z * self.dims[1] + y) * self.dims[0] + xx);
+                }
+            }
+        }
+    }
+}
+
+/// Half Verlet list in CSR form plus its reverse index.
+#[derive(Debug, Default, Clone)]
+pub struct VerletList {
+    /// `start[i]..start[i+1]`: the pairs of row i.
+    pub start: Vec<u32>,
+    /// Partner j (> i) of each pair.
+    pub j: Vec<u32>,
+    /// `rev_start[p]..rev_start[p+1]` index `rev` for pairs whose j is p.
+    pub rev_start: Vec<u32>,
+    pub rev: Vec<u32>,
+}
+
+impl VerletList {
+    pub fn pairs(&self) -> usize {
+        self.j.len()
+    }
+
+    /// Build from positions and radii with cutoff `r_i + r_j + skin`.
+    pub fn build<D: Dim>(x: &[D::V], r: &[f64], skin: f64, grid: &CellGrid) -> VerletList {
+        let n = x.len();
+        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * CHUNK;
+                let hi = ((c + 1) * CHUNK).min(n);
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut js = Vec::with_capacity((hi - lo) * 8);
+                for i in lo..hi {
+                    let before = js.len();
+                    let xi = x[i];
+                    let ri = r[i] + skin;
+                    grid.for_neighbor_cells(grid.cell_of[i] as usize, D::D, |cell| {
+                        let s = grid.cell_start[cell] as usize;
+                        let e = grid.cell_start[cell + 1] as usize;
+                        for &j in &grid.items[s..e] {
+                            let j = j as usize;
+                            if j <= i {
+                                continue;
+                            }
+                            let cut = ri + r[j];
+                            if (xi - x[j]).norm2() < cut * cut {
+                                js.push(j as u32);
+                            }
+                        }
+                    });
+                    // sorted rows make history lookup after a rebuild a binary search
+                    js[before..].sort_unstable();
+                    counts.push((js.len() - before) as u32);
+                }
+                (counts, js)
+            })
+            .collect();
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0u32);
+        let total: usize = rows.iter().map(|r| r.1.len()).sum();
+        let mut j = Vec::with_capacity(total);
+        for (counts, js) in rows {
+            for c in counts {
+                let last = *start.last().unwrap();
+                start.push(last + c);
+            }
+            j.extend_from_slice(&js);
+        }
+        // reverse index: pairs grouped by j, in increasing pair order
+        let mut rev_start = vec![0u32; n + 1];
+        for &jj in &j {
+            rev_start[jj as usize + 1] += 1;
+        }
+        for p in 0..n {
+            rev_start[p + 1] += rev_start[p];
+        }
+        let mut fill = rev_start.clone();
+        let mut rev = vec![0u32; j.len()];
+        for (k, &jj) in j.iter().enumerate() {
+            rev[fill[jj as usize] as usize] = k as u32;
+            fill[jj as usize] += 1;
+        }
+        VerletList {
+            start,
+            j,
+            rev_start,
+            rev,
+        }
+    }
+
+    /// Pair index of (i, j) with i < j, if listed.
+    #[inline]
+    pub fn find(&self, i: usize, j: u32) -> Option<usize> {
+        let s = self.start[i] as usize;
+        let e = self.start[i + 1] as usize;
+        self.j[s..e].binary_search(&j).ok().map(|o| s + o)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Dim3;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn list_matches_brute_force() {
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 600;
+        let x: Vec<Vector3<f64>> = (0..n)
+            .map(|_| Vector3::new(rnd(), rnd(), 0.5 * rnd()))
+            .collect();
+        let r: Vec<f64> = (0..n).map(|_| 0.02 + 0.02 * rnd()).collect();
+        let skin = 0.01;
+        let grid = CellGrid::build::<Dim3>(&x, 2.0 * 0.04 + skin);
+        let nl = VerletList::build::<Dim3>(&x, &r, skin, &grid);
+        let mut brute = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let cut = r[i] + r[j] + skin;
+                if (x[i] - x[j]).norm_squared() < cut * cut {
+                    brute += 1;
+                    assert!(nl.find(i, j as u32).is_some(), "missing pair {i} {j}");
+                }
+            }
+        }
+        assert_eq!(brute, nl.pairs());
+        // reverse index covers every pair exactly once
+        let mut seen = vec![0; nl.pairs()];
+        for p in 0..n {
+            for q in nl.rev_start[p]..nl.rev_start[p + 1] {
+                let k = nl.rev[q as usize] as usize;
+                assert_eq!(nl.j[k] as usize, p);
+                seen[k] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1));
+    }
+}

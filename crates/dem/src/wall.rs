@@ -1,0 +1,198 @@
+//! Walls: the [`Wall`] trait and the analytic plane and (inner) cylinder.
+//!
+//! A wall reports at most one contact per particle through [`Wall::probe`]
+//! (planes and cylinders are convex from the particle's side). Its surface may
+//! move rigidly ([`SurfaceMotion`]): the velocity at the contact point enters the
+//! relative velocity, so a rotating drum drags particles without moving its
+//! geometry. Triangle meshes, servo-controlled walls and deformable periodic
+//! cells implement the same trait later: `advance` lets a wall move itself each
+//! step, and `probe` can become a per-element query.
+
+use crate::math::{Dim, Vector};
+
+/// Where a particle touches a wall.
+#[derive(Copy, Clone, Debug)]
+pub struct WallProbe<D: Dim> {
+    /// Overlap (> 0 when touching).
+    pub delta: f64,
+    /// Unit normal pointing from the wall into the particle.
+    pub normal: D::V,
+}
+
+/// Rigid motion of a wall surface: rotation with angular velocity `omega`
+/// about the axis through `center`, plus a translation velocity.
+#[derive(Copy, Clone, Debug)]
+pub struct SurfaceMotion<D: Dim> {
+    pub center: D::V,
+    pub omega: D::A,
+    pub velocity: D::V,
+}
+
+impl<D: Dim> SurfaceMotion<D> {
+    pub fn at_rest() -> Self {
+        SurfaceMotion {
+            center: D::V::zero(),
+            omega: D::A::zero(),
+            velocity: D::V::zero(),
+        }
+    }
+    #[inline(always)]
+    pub fn velocity_at(&self, x: D::V) -> D::V {
+        self.velocity + D::cross_av(self.omega, x - self.center)
+    }
+}
+
+/// A boundary that particles collide with.
+pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
+    /// Contact of a particle (centre `x`, radius `r`) with this wall, if touching.
+    fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>>;
+    /// Velocity of the wall surface at point `x`.
+    fn velocity_at(&self, x: D::V) -> D::V;
+    /// Move the wall for the step from `t` to `t + dt` (rigid analytic walls: no-op).
+    fn advance(&mut self, _t: f64, _dt: f64) {}
+    /// Change the surface motion (e.g. start a drum rotating). Default: ignored.
+    fn set_motion(&mut self, _m: SurfaceMotion<D>) {}
+    /// A short name for diagnostics.
+    fn kind(&self) -> &'static str;
+}
+
+/// Infinite plane through `point`; particles live on the side `normal` points to.
+#[derive(Clone, Debug)]
+pub struct Plane<D: Dim> {
+    pub point: D::V,
+    pub normal: D::V,
+    pub motion: SurfaceMotion<D>,
+}
+
+impl<D: Dim> Plane<D> {
+    pub fn new(point: D::V, normal: D::V) -> Self {
+        let n = normal * (1.0 / normal.norm());
+        Plane {
+            point,
+            normal: n,
+            motion: SurfaceMotion::at_rest(),
+        }
+    }
+}
+
+impl<D: Dim> Wall<D> for Plane<D> {
+    #[inline]
+    fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>> {
+        let h = (x - self.point).dot(self.normal);
+        let delta = r - h;
+        (delta > 0.0).then_some(WallProbe {
+            delta,
+            normal: self.normal,
+        })
+    }
+    fn velocity_at(&self, x: D::V) -> D::V {
+        self.motion.velocity_at(x)
+    }
+    fn set_motion(&mut self, m: SurfaceMotion<D>) {
+        self.motion = m;
+    }
+    fn kind(&self) -> &'static str {
+        "plane"
+    }
+}
+
+/// Inner surface of a circular cylinder (3D) or a circle (2D) of radius
+/// `radius` about the axis through `point` along `axis` (ignored in 2D).
+/// Particles live inside; the normal points towards the axis.
+#[derive(Clone, Debug)]
+pub struct Cylinder<D: Dim> {
+    pub point: D::V,
+    /// Unit axis (3D); zero in 2D, where the "axis" is the out-of-plane one.
+    pub axis: D::V,
+    pub radius: f64,
+    pub motion: SurfaceMotion<D>,
+}
+
+impl<D: Dim> Cylinder<D> {
+    pub fn new(point: D::V, axis: D::V, radius: f64) -> Self {
+        let a = if D::D == 2 || axis.norm2() == 0.0 {
+            D::V::zero()
+        } else {
+            axis * (1.0 / axis.norm())
+        };
+        Cylinder {
+            point,
+            axis: a,
+            radius,
+            motion: SurfaceMotion::at_rest(),
+        }
+    }
+    /// Rotate the surface about its own axis at `omega` rad/s (right-handed about `axis`).
+    pub fn rotating(mut self, axis3: [f64; 3], omega: f64) -> Self {
+        self.motion = SurfaceMotion {
+            center: self.point,
+            omega: D::angular_about(axis3, omega),
+            velocity: D::V::zero(),
+        };
+        self
+    }
+}
+
+impl<D: Dim> Wall<D> for Cylinder<D> {
+    #[inline]
+    fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>> {
+        let d = x - self.point;
+        let radial = d - self.axis * d.dot(self.axis);
+        let rho2 = radial.norm2();
+        let inner = self.radius - r;
+        if inner > 0.0 && rho2 < inner * inner {
+            return None;
+        }
+        let rho = rho2.sqrt();
+        let delta = r + rho - self.radius;
+        if delta <= 0.0 || rho == 0.0 {
+            return None;
+        }
+        Some(WallProbe {
+            delta,
+            normal: radial * (-1.0 / rho),
+        })
+    }
+    fn velocity_at(&self, x: D::V) -> D::V {
+        self.motion.velocity_at(x)
+    }
+    fn set_motion(&mut self, m: SurfaceMotion<D>) {
+        self.motion = m;
+    }
+    fn kind(&self) -> &'static str {
+        "cylinder"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{Dim2, Dim3};
+    use nalgebra::{Vector2, Vector3};
+
+    #[test]
+    fn plane_overlap_and_normal() {
+        let p = Plane::<Dim3>::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 2.0));
+        let c = p.probe(Vector3::new(1.0, 2.0, 0.3), 0.5).unwrap();
+        assert!((c.delta - 0.2).abs() < 1e-15);
+        assert_eq!(c.normal, Vector3::new(0.0, 0.0, 1.0));
+        assert!(p.probe(Vector3::new(0.0, 0.0, 0.6), 0.5).is_none());
+    }
+
+    #[test]
+    fn cylinder_overlap_normal_and_surface_speed() {
+        let c = Cylinder::<Dim3>::new(Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0), 0.04)
+            .rotating([1.0, 0.0, 0.0], 10.0);
+        let x = Vector3::new(0.3, 0.0, -0.0395);
+        let pr = c.probe(x, 0.001).unwrap();
+        assert!((pr.delta - 0.0005).abs() < 1e-15);
+        assert!((pr.normal - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-15);
+        // surface point at the bottom moves along +y for rotation about +x
+        let v = c.velocity_at(Vector3::new(0.3, 0.0, -0.04));
+        assert!((v - Vector3::new(0.0, 0.4, 0.0)).norm() < 1e-15);
+        let c2 = Cylinder::<Dim2>::new(Vector2::zeros(), Vector2::zeros(), 1.0)
+            .rotating([0.0, 0.0, 1.0], 2.0);
+        let v2 = c2.velocity_at(Vector2::new(0.0, -1.0));
+        assert!((v2 - Vector2::new(2.0, 0.0)).norm() < 1e-15);
+    }
+}

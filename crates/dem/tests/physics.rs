@@ -1,0 +1,800 @@
+//! Verification of the engine against analytic results (spec §1, Chung & Ooi
+//! 2011 tests 1, 2 and 4, research/dem-anchors.md §3). Every tolerance here is
+//! the one the issue states; none was widened to pass.
+
+use dem::contact::{ContactOptions, LawKind, Material, PairParams, PairTable, TangentialDamping};
+use dem::math::{Dim, Dim2, Dim3, Vector};
+use dem::wall::{Cylinder, Plane};
+use dem::world::{MassModel, ParticleInit, World, WorldConfig};
+use nalgebra::{Vector2, Vector3};
+use std::f64::consts::PI;
+
+fn v3(x: f64, y: f64, z: f64) -> Vector3<f64> {
+    Vector3::new(x, y, z)
+}
+
+fn particle<D: Dim>(id: u64, x: D::V, v: D::V, r: f64, species: u32) -> ParticleInit<D> {
+    ParticleInit {
+        id,
+        position: x,
+        velocity: v,
+        omega: D::A::zero(),
+        radius: r,
+        species,
+        tag: 0,
+    }
+}
+
+fn rigid() -> Material {
+    Material {
+        density: 1.0,
+        youngs_modulus: f64::INFINITY,
+        poisson_ratio: 0.0,
+    }
+}
+
+/// Hertz analytic head-on impact (dem-anchors §3.1).
+struct HertzImpact {
+    dmax: f64,
+    fmax: f64,
+    tc: f64,
+}
+fn hertz_theory(mstar: f64, rstar: f64, estar: f64, v: f64) -> HertzImpact {
+    let dmax = (15.0 * mstar * v * v / (16.0 * estar * rstar.sqrt())).powf(0.4);
+    let fmax = 4.0 / 3.0 * estar * rstar.sqrt() * dmax.powf(1.5);
+    HertzImpact {
+        dmax,
+        fmax,
+        tc: 2.9432 * dmax / v,
+    }
+}
+
+/// Track max overlap, max normal force and contact duration of a head-on impact.
+fn measure_impact<D: Dim>(w: &mut World<D>, max_steps: usize) -> (f64, f64, f64) {
+    let (mut dmax, mut fmax) = (0.0f64, 0.0f64);
+    let (mut t_on, mut t_off) = (None, None);
+    for _ in 0..max_steps {
+        w.step().unwrap();
+        let c = w.contacts();
+        if let Some(c) = c.first() {
+            if t_on.is_none() {
+                t_on = Some(w.time());
+            }
+            dmax = dmax.max(c.overlap);
+            fmax = fmax.max(c.fn_mag);
+        } else if t_on.is_some() {
+            t_off = Some(w.time());
+            break;
+        }
+    }
+    (dmax, fmax, t_off.unwrap() - t_on.unwrap())
+}
+
+#[test]
+fn chung_ooi_1_hertz_sphere_sphere() {
+    // glass: E = 48 GPa, ν = 0.2, ρ = 2800, R = 10 mm, ±10 m/s
+    let glass = Material {
+        density: 2800.0,
+        youngs_modulus: 48e9,
+        poisson_ratio: 0.2,
+    };
+    let mut table = PairTable::new(1);
+    table.set(0, 0, PairParams::hertz(&glass, &glass, 1.0, 0.35));
+    let dt = 2e-8;
+    let cfg = WorldConfig::<Dim3> {
+        dt,
+        contact: ContactOptions {
+            law: LawKind::HertzMindlin,
+            limit_force: false,
+        },
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![glass]);
+    let r = 0.01;
+    w.add_particle(particle(
+        0,
+        v3(-r - 1e-6, 0.0, 0.0),
+        v3(10.0, 0.0, 0.0),
+        r,
+        0,
+    ));
+    w.add_particle(particle(
+        1,
+        v3(r + 1e-6, 0.0, 0.0),
+        v3(-10.0, 0.0, 0.0),
+        r,
+        0,
+    ));
+    let m = w.mass(0);
+    let (dmax, fmax, tc) = measure_impact(&mut w, 100_000);
+    let th = hertz_theory(m / 2.0, r / 2.0, 48e9 / (2.0 * (1.0 - 0.04)), 20.0);
+    // the tabulated values of the reference
+    assert!(
+        (th.dmax / 274.1e-6 - 1.0).abs() < 1e-3
+            && (th.fmax / 10.70e3 - 1.0).abs() < 2e-3
+            && (th.tc / 40.3e-6 - 1.0).abs() < 2e-3
+    );
+    assert!(
+        (dmax / th.dmax - 1.0).abs() < 0.01,
+        "dmax {dmax} vs {}",
+        th.dmax
+    );
+    assert!(
+        (fmax / th.fmax - 1.0).abs() < 0.01,
+        "fmax {fmax} vs {}",
+        th.fmax
+    );
+    assert!((tc / th.tc - 1.0).abs() < 0.01, "tc {tc} vs {}", th.tc);
+}
+
+#[test]
+fn chung_ooi_2_hertz_sphere_rigid_plane() {
+    // Al alloy: E = 70 GPa, ν = 0.3, ρ = 2699, R = 0.1 m, v = 0.2 m/s onto a rigid plane
+    let al = Material {
+        density: 2699.0,
+        youngs_modulus: 70e9,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(2);
+    table.set(0, 0, PairParams::hertz(&al, &al, 1.0, 0.0));
+    table.set(0, 1, PairParams::hertz(&al, &rigid(), 1.0, 0.0));
+    let dt = 2e-7;
+    let cfg = WorldConfig::<Dim3> {
+        dt,
+        contact: ContactOptions {
+            law: LawKind::HertzMindlin,
+            limit_force: false,
+        },
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![al, rigid()]);
+    w.add_wall(
+        Box::new(Plane::new(v3(0.0, 0.0, 0.0), v3(0.0, 0.0, 1.0))),
+        1,
+    );
+    let r = 0.1;
+    w.add_particle(particle(
+        0,
+        v3(0.0, 0.0, r + 1e-7),
+        v3(0.0, 0.0, -0.2),
+        r,
+        0,
+    ));
+    let m = w.mass(0);
+    let (dmax, fmax, tc) = measure_impact(&mut w, 100_000);
+    let th = hertz_theory(m, r, 70e9 / (1.0 - 0.09), 0.2);
+    assert!(
+        (th.dmax / 49.7e-6 - 1.0).abs() < 2e-3
+            && (th.fmax / 11.37e3 - 1.0).abs() < 2e-3
+            && (th.tc / 732e-6 - 1.0).abs() < 2e-3
+    );
+    assert!(
+        (dmax / th.dmax - 1.0).abs() < 0.01,
+        "dmax {dmax} vs {}",
+        th.dmax
+    );
+    assert!(
+        (fmax / th.fmax - 1.0).abs() < 0.01,
+        "fmax {fmax} vs {}",
+        th.fmax
+    );
+    assert!((tc / th.tc - 1.0).abs() < 0.01, "tc {tc} vs {}", th.tc);
+}
+
+/// Head-on binary collision; returns the measured restitution.
+fn binary_restitution(law: LawKind, e: f64) -> f64 {
+    let steel = Material {
+        density: 7850.0,
+        youngs_modulus: 2.1e11,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(1);
+    let r = 0.005;
+    let (p, dt) = match law {
+        LawKind::Linear => (
+            PairParams::linear(1e4, 2.9e3, e, 0.5, TangentialDamping::FromKt),
+            2e-6,
+        ),
+        LawKind::HertzMindlin => (PairParams::hertz(&steel, &steel, e, 0.5), 5e-8),
+    };
+    table.set(0, 0, p);
+    let cfg = WorldConfig::<Dim3> {
+        dt,
+        contact: ContactOptions {
+            law,
+            limit_force: false,
+        },
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![steel]);
+    // linear law: slower impact (kn = 1e4 N/m is soft for 5 mm steel); its e does not depend on speed
+    let v = if law == LawKind::Linear { 0.2 } else { 1.5 };
+    w.add_particle(particle(0, v3(-r - 1e-5, 0.0, 0.0), v3(v, 0.0, 0.0), r, 0));
+    w.add_particle(particle(1, v3(r + 1e-5, 0.0, 0.0), v3(-v, 0.0, 0.0), r, 0));
+    let mut touched = false;
+    for _ in 0..1_000_000 {
+        w.step().unwrap();
+        let c = !w.contacts().is_empty();
+        touched |= c;
+        if touched && !c {
+            break;
+        }
+    }
+    assert!(touched);
+    let ps = w.particles();
+    (ps[1].velocity[0] - ps[0].velocity[0]) / (2.0 * v)
+}
+
+#[test]
+fn restitution_linear_and_hertz() {
+    for law in [LawKind::Linear, LawKind::HertzMindlin] {
+        for e in [0.1, 0.5, 0.71, 0.9] {
+            let got = binary_restitution(law, e);
+            assert!(
+                (got / e - 1.0).abs() < 0.01,
+                "{law:?} e={e}: measured {got}"
+            );
+        }
+    }
+}
+
+#[test]
+fn chung_ooi_4_oblique_impact_gross_sliding() {
+    // Al oxide sphere, R = 2.5 mm, |v| = 3.9 m/s, μ = 0.092, e = 0.98, rigid plane
+    let ox = Material {
+        density: 4000.0,
+        youngs_modulus: 380e9,
+        poisson_ratio: 0.23,
+    };
+    let (mu, e, vmag, r) = (0.092, 0.98, 3.9, 0.0025);
+    for theta_deg in [40.0f64, 50.0, 60.0, 70.0, 80.0] {
+        let th = theta_deg.to_radians();
+        let mut table = PairTable::new(2);
+        table.set(0, 0, PairParams::hertz(&ox, &ox, e, mu));
+        table.set(0, 1, PairParams::hertz(&ox, &rigid(), e, mu));
+        let cfg = WorldConfig::<Dim3> {
+            dt: 2e-9,
+            contact: ContactOptions {
+                law: LawKind::HertzMindlin,
+                limit_force: false,
+            },
+            ..Default::default()
+        };
+        let mut w = World::new(cfg, table, vec![ox, rigid()]);
+        w.add_wall(
+            Box::new(Plane::new(v3(0.0, 0.0, 0.0), v3(0.0, 0.0, 1.0))),
+            1,
+        );
+        let (vt, vn) = (vmag * th.sin(), vmag * th.cos());
+        w.add_particle(particle(0, v3(0.0, 0.0, r + 1e-8), v3(vt, 0.0, -vn), r, 0));
+        let mut touched = false;
+        for _ in 0..200_000 {
+            w.step().unwrap();
+            let c = !w.contacts().is_empty();
+            touched |= c;
+            if touched && !c {
+                break;
+            }
+        }
+        let p = w.particles()[0];
+        let et = p.velocity[0] / vt;
+        // contact-point tangential velocity: v + ω × (−R ẑ), x component v_x − ω_y R
+        let vcp = p.velocity[0] - p.omega[1] * r;
+        let angle = (vcp / p.velocity[2]).atan().to_degrees();
+        let et_ref = 1.0 - mu * (1.0 + e) / th.tan();
+        let angle_ref = ((th.tan() - 3.5 * mu * (1.0 + e)) / e).atan().to_degrees();
+        let w_ref = -2.5 * mu * (1.0 + e) * vmag * th.cos() / r;
+        assert!(
+            (et / et_ref - 1.0).abs() < 0.03,
+            "θ={theta_deg}: e_t {et} vs {et_ref}"
+        );
+        assert!(
+            (angle / angle_ref - 1.0).abs() < 0.03,
+            "θ={theta_deg}: angle {angle} vs {angle_ref}"
+        );
+        // ω about y: a sphere sliding along +x on a plane below spins with ω_y > 0 in our frame;
+        // the reference ω' is the magnitude with its sign convention (−)
+        assert!(
+            (p.omega[1].abs() / w_ref.abs() - 1.0).abs() < 0.03,
+            "θ={theta_deg}: ω {} vs {w_ref}",
+            p.omega[1]
+        );
+    }
+}
+
+fn settle_on_plane(law: LawKind) -> (f64, f64) {
+    let glass = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.25,
+    };
+    let mut table = PairTable::new(2);
+    let r = 0.005;
+    let kn = 2e3;
+    let p = match law {
+        LawKind::Linear => PairParams::linear(kn, 0.29 * kn, 0.3, 0.5, TangentialDamping::FromKt),
+        LawKind::HertzMindlin => PairParams::hertz(&glass, &rigid(), 0.3, 0.5),
+    };
+    table.set(0, 1, p);
+    table.set(0, 0, p);
+    let dt = match law {
+        LawKind::Linear => 2e-5,
+        LawKind::HertzMindlin => 2e-6,
+    };
+    let cfg = WorldConfig::<Dim3> {
+        dt,
+        gravity: v3(0.0, 0.0, -9.81),
+        contact: ContactOptions {
+            law,
+            limit_force: false,
+        },
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![glass, rigid()]);
+    w.add_wall(
+        Box::new(Plane::new(v3(0.0, 0.0, 0.0), v3(0.0, 0.0, 1.0))),
+        1,
+    );
+    w.add_particle(particle(0, v3(0.0, 0.0, r), v3(0.0, 0.0, 0.0), r, 0));
+    let m = w.mass(0);
+    for _ in 0..200_000 {
+        w.step().unwrap();
+    }
+    let delta = r - w.particles()[0].position[2];
+    let expected = match law {
+        LawKind::Linear => m * 9.81 / kn,
+        LawKind::HertzMindlin => {
+            let ys = glass.youngs_modulus / (1.0 - glass.poisson_ratio * glass.poisson_ratio);
+            (m * 9.81 / (4.0 / 3.0 * ys * r.sqrt())).powf(2.0 / 3.0)
+        }
+    };
+    (delta, expected)
+}
+
+#[test]
+fn static_overlap_on_plane() {
+    for law in [LawKind::Linear, LawKind::HertzMindlin] {
+        let (d, e) = settle_on_plane(law);
+        assert!((d / e - 1.0).abs() < 1e-6, "{law:?}: δ = {d}, expected {e}");
+    }
+}
+
+/// Frictionless elastic spheres in a closed box.
+fn gas_world(n: usize) -> World<Dim3> {
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(2);
+    let p = PairParams::linear(1e3, 300.0, 1.0, 0.0, TangentialDamping::FromKt);
+    table.set(0, 0, p);
+    table.set(0, 1, p);
+    let r = 0.002;
+    let m = 2500.0 * 4.0 / 3.0 * PI * r * r * r;
+    let tc = PI * (m / 2.0 / 1e3).sqrt();
+    let cfg = WorldConfig::<Dim3> {
+        dt: tc / 100.0,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat, mat]);
+    let l = 0.05;
+    for (p, nrm) in [
+        ([0.0; 3], [1.0, 0.0, 0.0]),
+        ([0.0; 3], [0.0, 1.0, 0.0]),
+        ([0.0; 3], [0.0, 0.0, 1.0]),
+        ([l; 3], [-1.0, 0.0, 0.0]),
+        ([l; 3], [0.0, -1.0, 0.0]),
+        ([l; 3], [0.0, 0.0, -1.0]),
+    ] {
+        w.add_wall(
+            Box::new(Plane::new(Dim3::vec_from3(p), Dim3::vec_from3(nrm))),
+            1,
+        );
+    }
+    let mut rng = dem::rng::Rng::new(11);
+    let reg = dem::packing::Region::Box {
+        lo: [0.0; 3],
+        hi: [l; 3],
+    };
+    let pos = dem::packing::random_insertion(
+        &reg,
+        &dem::packing::SizeDistribution::Mono { radius: r },
+        n,
+        3,
+        &mut rng,
+        100_000,
+    );
+    for (k, (x, rr)) in pos.into_iter().enumerate() {
+        let v = v3(rng.normal(), rng.normal(), rng.normal()) * 0.3;
+        w.add_particle(particle(k as u64, Dim3::vec_from3(x), v, rr, 0));
+    }
+    w
+}
+
+#[test]
+fn elastic_gas_energy_drift() {
+    let mut w = gas_world(200);
+    w.prepare().unwrap();
+    let e0 = w.kinetic_energy() + w.elastic_energy();
+    let mut collisions_seen = 0;
+    for s in 0..100_000 {
+        w.step().unwrap();
+        if s % 1000 == 0 {
+            collisions_seen += w.contacts().len();
+        }
+    }
+    let e1 = w.kinetic_energy() + w.elastic_energy();
+    assert!(
+        collisions_seen > 20,
+        "the gas must actually collide ({collisions_seen})"
+    );
+    assert!(
+        ((e1 - e0) / e0).abs() < 1e-4,
+        "relative drift {}",
+        (e1 - e0) / e0
+    );
+}
+
+fn cluster<D: Dim>(n: usize, seed: u64) -> World<D> {
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(2);
+    table.set(
+        0,
+        0,
+        PairParams::linear(1e3, 290.0, 0.5, 0.5, TangentialDamping::FromKt),
+    );
+    table.set(
+        1,
+        1,
+        PairParams::linear(2e3, 400.0, 0.7, 0.3, TangentialDamping::FromKt),
+    );
+    table.set(
+        0,
+        1,
+        PairParams::linear(1.5e3, 350.0, 0.6, 0.9, TangentialDamping::EqualNormal),
+    );
+    let cfg = WorldConfig::<D> {
+        dt: 2e-5,
+        mass_model: if D::D == 2 {
+            MassModel::Disk { thickness: 0.001 }
+        } else {
+            MassModel::Sphere
+        },
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat, mat]);
+    let mut rng = dem::rng::Rng::new(seed);
+    let l = 0.03;
+    let reg = dem::packing::Region::Box {
+        lo: [0.0; 3],
+        hi: [l; 3],
+    };
+    let dist = dem::packing::SizeDistribution::UniformByVolume {
+        r_min: 0.0012,
+        r_max: 0.002,
+    };
+    let pos = dem::packing::random_insertion(&reg, &dist, n, D::D, &mut rng, 100_000);
+    for (k, (x, r)) in pos.into_iter().enumerate() {
+        // converge towards the centre so that contacts form, with spin
+        let c = D::vec_from3([l / 2.0; 3]);
+        let xv = D::vec_from3(x);
+        let v = (c - xv) * 30.0 + D::vec_from3([rng.normal(), rng.normal(), rng.normal()]) * 0.02;
+        let mut p = particle::<D>(k as u64, xv, v, r, (k % 2) as u32);
+        p.omega = D::A::from_fn(|_| 50.0 * rng.normal());
+        w.add_particle(p);
+    }
+    w
+}
+
+fn momentum_conservation<D: Dim>() {
+    let mut w = cluster::<D>(300, 2);
+    w.prepare().unwrap();
+    let p0 = w.momentum();
+    let l0 = w.angular_momentum();
+    let pscale: f64 = (0..w.len()).map(|k| w.mass(k)).sum::<f64>() * 0.1;
+    let lscale = pscale * 0.03;
+    let mut touching = 0;
+    for s in 0..4000 {
+        w.step().unwrap();
+        if s % 100 == 0 {
+            touching = touching.max(w.contacts().len());
+        }
+    }
+    assert!(touching > 20, "cluster must be in contact ({touching})");
+    let dp = (w.momentum() - p0).norm() / pscale;
+    let dl = (w.angular_momentum() - l0).norm() / lscale;
+    assert!(dp < 1e-12, "linear momentum drift {dp}");
+    assert!(dl < 1e-12, "angular momentum drift {dl}");
+}
+
+#[test]
+fn momentum_conserved_3d() {
+    momentum_conservation::<Dim3>();
+}
+
+#[test]
+fn momentum_conserved_2d() {
+    momentum_conservation::<Dim2>();
+}
+
+/// A sphere (or disk) launched along the inside of a rough rotating drum, no
+/// gravity. A single ball cannot co-rotate rigidly (it rolls; this is why
+/// Finnie et al. never saw centrifuging in 3D); what it must do is end with its
+/// surface co-moving with the wall at the contact (no slip), pressed on by its
+/// own centripetal force. Tangential momentum balance m ρ θ̈ = F_t, I ω̇ = F_t r
+/// then gives the final centre speed v_f = (ΩR + k u₀)/(1 + k), k = m r²/I.
+fn corotation<D: Dim>(mass_model: MassModel) {
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(2);
+    table.set(
+        0,
+        1,
+        PairParams::linear(1e4, 2.9e3, 0.5, 1.5, TangentialDamping::FromKt),
+    );
+    table.set(
+        0,
+        0,
+        PairParams::linear(1e4, 2.9e3, 0.5, 0.5, TangentialDamping::FromKt),
+    );
+    let (big_r, r, omega): (f64, f64, f64) = (0.04, 0.002, 15.66);
+    let cfg = WorldConfig::<D> {
+        dt: 5e-6,
+        mass_model,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat, mat]);
+    let axis3 = if D::D == 2 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    w.add_wall(
+        Box::new(
+            Cylinder::<D>::new(D::V::zero(), D::vec_from3([1.0, 0.0, 0.0]), big_r)
+                .rotating(axis3, omega),
+        ),
+        1,
+    );
+    let down = if D::D == 2 {
+        [0.0, -1.0, 0.0]
+    } else {
+        [0.0, 0.0, -1.0]
+    };
+    let tangent = if D::D == 2 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let u0 = 0.2 * omega * big_r;
+    let x = D::vec_from3(down) * (big_r - r);
+    w.add_particle(particle::<D>(0, x, D::vec_from3(tangent) * u0, r, 0));
+    let k = w.mass(0)
+        * r
+        * r
+        * match mass_model {
+            MassModel::Sphere => 1.0 / (0.4 * w.mass(0) * r * r),
+            MassModel::Disk { .. } => 1.0 / (0.5 * w.mass(0) * r * r),
+        };
+    for _ in 0..200_000 {
+        w.step().unwrap();
+    }
+    let c = w.contacts();
+    assert_eq!(c.len(), 1, "still pressed against the wall");
+    let p = w.particles()[0];
+    let (pos, vel) = (D::vec_from3(p.position), D::vec_from3(p.velocity));
+    // contact-point (material) velocity vs wall velocity
+    let n = D::vec_from3(c[0].normal);
+    let spin = D::A::from_fn(|q| if D::D == 2 { p.omega[2] } else { p.omega[q] });
+    let a = r - 0.5 * c[0].overlap;
+    let xc = pos - n * a;
+    let wall_v = D::cross_av(D::angular_about(axis3, omega), xc);
+    let material_v = vel + D::cross_av(spin, n * (-a));
+    let slip = (material_v - wall_v).norm() / (omega * big_r);
+    assert!(slip < 1e-4, "contact still slipping: {slip}");
+    let vf = (omega * big_r + k * u0) / (1.0 + k);
+    assert!(
+        (vel.norm() / vf - 1.0).abs() < 1e-3,
+        "centre speed {} vs {vf} (k = {k})",
+        vel.norm()
+    );
+}
+
+#[test]
+fn sphere_in_rough_rotating_cylinder_ends_moving_with_the_wall_3d() {
+    corotation::<Dim3>(MassModel::Sphere);
+}
+
+#[test]
+fn disk_in_rough_rotating_circle_ends_moving_with_the_wall_2d() {
+    corotation::<Dim2>(MassModel::Disk { thickness: 0.001 });
+    corotation::<Dim2>(MassModel::Sphere);
+}
+
+fn run_with_threads(threads: usize) -> Vec<u8> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut w = cluster::<Dim3>(1500, 9);
+        w.cfg.gravity = v3(0.0, 0.0, -9.81);
+        w.cfg.resort_every = 1;
+        w.add_wall(
+            Box::new(Plane::new(v3(0.0, 0.0, 0.0), v3(0.0, 0.0, 1.0))),
+            1,
+        );
+        for _ in 0..1500 {
+            w.step().unwrap();
+        }
+        assert!(w.rebuilds() > 3);
+        w.state_bytes()
+    })
+}
+
+#[test]
+fn bitwise_identical_for_1_2_4_threads() {
+    let a = run_with_threads(1);
+    assert_eq!(a, run_with_threads(2));
+    assert_eq!(a, run_with_threads(4));
+}
+
+#[test]
+fn tangential_history_survives_rebuilds_and_resorting() {
+    // same sheared cluster with a huge skin (one list for the whole run) and
+    // with a tiny skin + re-sorting at every rebuild: the physics must agree.
+    let run = |skin: f64, resort: u32| {
+        let mut w = cluster::<Dim3>(400, 4);
+        w.cfg.skin = Some(skin);
+        w.cfg.resort_every = resort;
+        for _ in 0..2000 {
+            w.step().unwrap();
+        }
+        (w.particles(), w.rebuilds())
+    };
+    let (a, ra) = run(0.05, 0);
+    let (b, rb) = run(0.0001, 1);
+    assert_eq!(ra, 1);
+    assert!(rb > 20, "rebuilds {rb}");
+    let scale = a
+        .iter()
+        .map(|p| Vector3::from(p.velocity).norm())
+        .fold(0.0, f64::max);
+    let dv = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (Vector3::from(p.velocity) - Vector3::from(q.velocity)).norm())
+        .fold(0.0, f64::max);
+    // Different list orders change the summation order, and the colliding
+    // cluster amplifies that round-off (1.4e-7 seen); dropping the history at
+    // rebuilds gives 0.68 (checked by disabling the carry), so 1e-5 separates
+    // the two by orders of magnitude.
+    assert!(dv / scale < 1e-5, "velocity mismatch {}", dv / scale);
+}
+
+#[test]
+fn excessive_overlap_is_reported_with_step_time_particle() {
+    // a very soft contact hit hard: the overlap passes 40 % of the radius
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(1);
+    table.set(
+        0,
+        0,
+        PairParams::linear(10.0, 2.9, 0.9, 0.5, TangentialDamping::FromKt),
+    );
+    let cfg = WorldConfig::<Dim2> {
+        dt: 1e-5,
+        mass_model: MassModel::Sphere,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat]);
+    w.add_particle(particle::<Dim2>(
+        7,
+        Vector2::new(-0.0011, 0.0),
+        Vector2::new(1.0, 0.0),
+        0.001,
+        0,
+    ));
+    w.add_particle(particle::<Dim2>(
+        8,
+        Vector2::new(0.0011, 0.0),
+        Vector2::new(-1.0, 0.0),
+        0.001,
+        0,
+    ));
+    w.check_time_step().unwrap();
+    let err = (0..10_000).find_map(|_| w.step().err()).expect("must stop");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("step")
+            && msg.contains("t = ")
+            && msg.contains("particle 7")
+            && msg.contains("overlap")
+            && msg.contains("dt ="),
+        "{msg}"
+    );
+}
+
+#[test]
+fn non_finite_state_is_reported() {
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(1);
+    table.set(
+        0,
+        0,
+        PairParams::linear(1e3, 290.0, 0.9, 0.5, TangentialDamping::FromKt),
+    );
+    let cfg = WorldConfig::<Dim3> {
+        dt: 1e-5,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat]);
+    w.add_particle(particle::<Dim3>(
+        3,
+        v3(0.0, 0.0, 0.0),
+        v3(0.0, 0.0, 0.0),
+        0.001,
+        0,
+    ));
+    w.add_particle(particle::<Dim3>(
+        4,
+        v3(0.01, 0.0, 0.0),
+        v3(f64::NAN, 0.0, 0.0),
+        0.001,
+        0,
+    ));
+    let msg = w.step().unwrap_err().to_string();
+    assert!(
+        msg.contains("particle 4") && msg.contains("not finite") && msg.contains("step 1"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn time_step_above_limit_is_refused() {
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(1);
+    table.set(
+        0,
+        0,
+        PairParams::linear(1e4, 2.9e3, 0.5, 0.5, TangentialDamping::FromKt),
+    );
+    let cfg = WorldConfig::<Dim3> {
+        dt: 1.0,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat]);
+    w.add_particle(particle::<Dim3>(
+        0,
+        v3(0.0, 0.0, 0.0),
+        v3(0.0, 0.0, 0.0),
+        0.001,
+        0,
+    ));
+    let err = w.check_time_step().unwrap_err().to_string();
+    assert!(err.contains("stability limit"), "{err}");
+    let m = w.mass(0);
+    let lim = w.stability_limit();
+    let z = dem::contact::damping_ratio(0.5);
+    assert!((lim - 2.0 * (m / 2.0 / 1e4).sqrt() * ((1.0 + z * z).sqrt() - z)).abs() < 1e-15);
+}
