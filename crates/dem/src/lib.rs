@@ -13,6 +13,7 @@ pub mod error;
 pub mod math;
 pub mod neighbor;
 pub mod packing;
+pub mod reference;
 pub mod rng;
 pub mod run;
 pub mod sink;

@@ -47,6 +47,8 @@ pub fn run<D: Dim>(
     };
     let report = (steps / 200).max(1);
     for s in 0..=steps {
+        // pair forces are only stored for the evaluations a snapshot reads
+        world.set_record_contacts(ce.is_some_and(|e| s % e == 0));
         if s > 0 {
             world.advance_walls();
             world.step()?;
@@ -66,5 +68,6 @@ pub fn run<D: Dim>(
         }
     }
     progress(1.0);
+    world.set_record_contacts(true);
     Ok(stats)
 }

@@ -46,6 +46,16 @@ impl<D: Dim> SurfaceMotion<D> {
 pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
     /// Contact of a particle (centre `x`, radius `r`) with this wall, if touching.
     fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>>;
+    /// Contacts of a batch of particles: pushes `(index in the batch, probe)`
+    /// for each touching one, in increasing index order. One dynamic call per
+    /// batch; the default body is compiled per wall type, so `probe` inlines.
+    fn probe_batch(&self, x: &[D::V], r: &[f64], hits: &mut Vec<(u32, WallProbe<D>)>) {
+        for (k, (&xk, &rk)) in x.iter().zip(r).enumerate() {
+            if let Some(p) = self.probe(xk, rk) {
+                hits.push((k as u32, p));
+            }
+        }
+    }
     /// Velocity of the wall surface at point `x`.
     fn velocity_at(&self, x: D::V) -> D::V;
     /// Move the wall for the step from `t` to `t + dt` (rigid analytic walls: no-op).

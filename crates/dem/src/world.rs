@@ -21,6 +21,9 @@ use crate::contact::{ContactInput, ContactOptions, LawKind, Material, PairTable,
 use crate::error::DemError;
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CHUNK, CellGrid, VerletList};
+
+/// Smallest block of the parallel pair pass.
+pub const MIN_BLOCK: usize = 1024;
 use crate::timestep;
 use crate::wall::Wall;
 use rayon::prelude::*;
@@ -85,22 +88,82 @@ impl<D: Dim> Default for WorldConfig<D> {
             gravity: D::V::zero(),
             contact: ContactOptions::default(),
             skin: None,
-            resort_every: 4,
+            resort_every: 1,
             max_overlap_fraction: 0.4,
             mass_model: MassModel::Sphere,
         }
     }
 }
 
-/// Per-pair state, one slot per Verlet-list entry.
+/// Force of a pair that crosses blocks of the parallel pair pass (force on i,
+/// torques on i and j), kept from pass A for the gathers.
 #[derive(Copy, Clone, Debug, Default)]
-pub(crate) struct PairSlot<D: Dim> {
-    pub hist: D::V,
+pub(crate) struct PairForce<D: Dim> {
     pub force: D::V,
     pub tq_i: D::A,
     pub tq_j: D::A,
-    /// bit 0: touching; bit 1: sliding.
-    pub flags: u8,
+    pub touching: bool,
+}
+
+/// How the pair pass is split into blocks of consecutive particles, with the
+/// pairs that cross blocks listed once per list build.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BlockPlan {
+    pub block: usize,
+    /// First pair index of each block's rows (nblocks + 1 entries).
+    pub kb: Vec<usize>,
+    /// (row i, pair k) of pairs whose partner lies in a later block, by block.
+    pub remote: Vec<(u32, u32)>,
+    pub remote_start: Vec<usize>,
+    /// (particle offset in its block, index into `remote`) of the same pairs
+    /// seen from the partner's side, by block, then particle, then pair index.
+    pub incoming: Vec<(u32, u32)>,
+    pub incoming_start: Vec<usize>,
+}
+
+impl BlockPlan {
+    fn new(nl: &VerletList, n: usize, block: usize) -> Self {
+        let nblocks = n.div_ceil(block).max(1);
+        let kb: Vec<usize> = (0..=nblocks)
+            .map(|b| nl.start[(b * block).min(n)] as usize)
+            .collect();
+        let mut remote = vec![];
+        let mut remote_start = vec![0];
+        let mut inc: Vec<(u32, u32, u32)> = vec![];
+        for b in 0..nblocks {
+            let i1 = ((b + 1) * block).min(n);
+            for i in b * block..i1 {
+                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    let j = nl.j[k] as usize;
+                    if j >= i1 {
+                        inc.push((j as u32, k as u32, remote.len() as u32));
+                        remote.push((i as u32, k as u32));
+                    }
+                }
+            }
+            remote_start.push(remote.len());
+        }
+        inc.sort_unstable();
+        let mut incoming = Vec::with_capacity(inc.len());
+        let mut incoming_start = vec![0];
+        let mut q = 0;
+        for b in 0..nblocks {
+            let end = ((b + 1) * block).min(n) as u32;
+            while q < inc.len() && inc[q].0 < end {
+                incoming.push((inc[q].0 - (b * block) as u32, inc[q].2));
+                q += 1;
+            }
+            incoming_start.push(incoming.len());
+        }
+        BlockPlan {
+            block,
+            kb,
+            remote,
+            remote_start,
+            incoming,
+            incoming_start,
+        }
+    }
 }
 
 /// Per (particle, wall) state.
@@ -158,8 +221,23 @@ pub struct World<D: Dim> {
     pub(crate) species: Vec<u32>,
     pub(crate) tag: Vec<u32>,
     pub(crate) x_ref: Vec<D::V>,
-    pub(crate) pairs: Vec<PairSlot<D>>,
+    /// Tangential spring of each Verlet-list pair.
+    pub(crate) hist: Vec<D::V>,
+    /// Per pair: bit 0 touching, bit 1 sliding (kept apart from `hist` so that
+    /// the many non-touching pairs cost one byte of traffic).
+    pub(crate) pflags: Vec<u8>,
+    /// Pass-A forces of the block-crossing pairs (indexed like `plan.remote`).
+    pub(crate) remote_force: Vec<PairForce<D>>,
+    /// Force on i of every touching pair, written only while recording.
+    pub(crate) rec_force: Vec<D::V>,
+    record: bool,
+    rec_valid: bool,
+    pub(crate) plan: BlockPlan,
     pub(crate) wall_slots: Vec<WallSlot<D>>,
+    /// 1 where (particle, wall) touched at the last evaluation: a compact copy
+    /// of `wall_slots[..].flags & 1`, so that the many non-touching checks do
+    /// not pull the wide slots through the cache.
+    pub(crate) wall_touch: Vec<u8>,
     pub(crate) nl: VerletList,
     pub(crate) walls: Vec<Box<dyn Wall<D>>>,
     pub(crate) wall_species: Vec<u32>,
@@ -209,8 +287,15 @@ impl<D: Dim> World<D> {
             species: vec![],
             tag: vec![],
             x_ref: vec![],
-            pairs: vec![],
+            hist: vec![],
+            pflags: vec![],
+            remote_force: vec![],
+            rec_force: vec![],
+            record: true,
+            rec_valid: false,
+            plan: BlockPlan::default(),
             wall_slots: vec![],
+            wall_touch: vec![],
             nl: VerletList::default(),
             walls: vec![],
             wall_species: vec![],
@@ -243,6 +328,25 @@ impl<D: Dim> World<D> {
     pub fn set_dt(&mut self, dt: f64) {
         self.cfg.dt = dt;
     }
+    /// Verlet-list pairs (touching or not) and the fraction of them that cross
+    /// blocks of the parallel pair pass (diagnostics of the spatial sort).
+    pub fn list_stats(&self) -> (usize, f64) {
+        let np = self.nl.pairs();
+        (np, self.plan.remote.len() as f64 / np.max(1) as f64)
+    }
+
+    /// Touching particle pairs at the last evaluation.
+    pub fn touching_pairs(&self) -> usize {
+        self.pflags.iter().filter(|&&f| f & 1 != 0).count()
+    }
+
+    /// Store every touching pair's force at each evaluation so that
+    /// [`World::contacts`] can report it (default on; drivers switch it off
+    /// between snapshots, which saves memory traffic in the pair pass).
+    pub fn set_record_contacts(&mut self, on: bool) {
+        self.record = on;
+    }
+
     pub fn rebuilds(&self) -> u64 {
         self.rebuilds
     }
@@ -284,11 +388,13 @@ impl<D: Dim> World<D> {
         self.walls.push(wall);
         self.wall_species.push(species);
         self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
+        self.wall_touch = vec![0; self.len() * self.walls.len()];
     }
 
     fn resize_wall_slots(&mut self) {
         self.wall_slots
             .resize(self.len() * self.walls.len(), WallSlot::default());
+        self.wall_touch.resize(self.len() * self.walls.len(), 0);
     }
 
     pub fn mass(&self, k: usize) -> f64 {
@@ -316,7 +422,9 @@ impl<D: Dim> World<D> {
             .filter(|&k| keep(self.id[k], self.x[k].to3()))
             .collect();
         self.permute(&sel);
-        self.pairs.clear();
+        self.hist.clear();
+        self.pflags.clear();
+        self.plan = BlockPlan::default();
         self.nl = VerletList::default();
         self.need_rebuild = true;
     }
@@ -460,6 +568,7 @@ impl<D: Dim> World<D> {
                 ws.extend_from_slice(&self.wall_slots[k * nw..(k + 1) * nw]);
             }
             self.wall_slots = ws;
+            self.wall_touch = self.wall_slots.iter().map(|s| s.flags & 1).collect();
         }
     }
 
@@ -473,32 +582,55 @@ impl<D: Dim> World<D> {
         let n = self.len();
         // old index of each new index
         let old_of: Vec<u32> = if resort {
-            let order: Vec<usize> = grid.items.iter().map(|&k| k as usize).collect();
+            // Z-order (Morton) of the cells: neighbours in every direction stay
+            // close in memory, not only along x as with cell-major order
+            let spread = |mut v: u64| {
+                let mut out = 0u64;
+                for b in 0..21 {
+                    out |= ((v & 1) << (b * 3)) as u64;
+                    v >>= 1;
+                }
+                out
+            };
+            let mut keyed: Vec<(u64, u32)> = (0..n)
+                .map(|k| {
+                    let c = grid.cell_of[k] as usize;
+                    let (cx, cy, cz) = (
+                        c % grid.dims[0],
+                        (c / grid.dims[0]) % grid.dims[1],
+                        c / (grid.dims[0] * grid.dims[1]),
+                    );
+                    (
+                        spread(cx as u64) | (spread(cy as u64) << 1) | (spread(cz as u64) << 2),
+                        k as u32,
+                    )
+                })
+                .collect();
+            keyed.sort_unstable();
+            let order: Vec<usize> = keyed.iter().map(|&(_, k)| k as usize).collect();
             self.permute(&order);
-            let mut cell_of = vec![0u32; n];
-            for (new, &old) in grid.items.iter().enumerate() {
-                cell_of[new] = grid.cell_of[old as usize];
-            }
-            let old_of = grid.items.clone();
-            grid.items = (0..n as u32).collect();
-            grid.cell_of = cell_of;
+            let old_of: Vec<u32> = order.iter().map(|&k| k as u32).collect();
+            // re-bin in the new order (cheap; keeps the grid consistent)
+            grid = CellGrid::build::<D>(&self.x, cell);
             old_of
         } else {
             (0..n as u32).collect()
         };
         let nl = VerletList::build::<D>(&self.x, &self.r, self.skin, &grid);
         let old_nl = std::mem::take(&mut self.nl);
-        let old_pairs = std::mem::take(&mut self.pairs);
-        let mut pairs = vec![PairSlot::<D>::default(); nl.pairs()];
-        if !old_pairs.is_empty() {
-            pairs
-                .par_chunks_mut(CHUNK)
+        let old_hist = std::mem::take(&mut self.hist);
+        let old_flags = std::mem::take(&mut self.pflags);
+        let mut hist = vec![D::V::zero(); nl.pairs()];
+        let mut flags = vec![0u8; nl.pairs()];
+        if !old_hist.is_empty() {
+            hist.par_chunks_mut(CHUNK)
+                .zip(flags.par_chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(|(c, chunk)| {
+                .for_each(|(c, (hc, fc))| {
                     // row of pair k: advance through start[]
                     let k0 = c * CHUNK;
                     let mut i = nl.start.partition_point(|&s| (s as usize) <= k0) - 1;
-                    for (o, slot) in chunk.iter_mut().enumerate() {
+                    for o in 0..hc.len() {
                         let k = k0 + o;
                         while nl.start[i + 1] as usize <= k {
                             i += 1;
@@ -511,16 +643,19 @@ impl<D: Dim> World<D> {
                             (oj, oi, -1.0)
                         };
                         if let Some(ok) = old_nl.find(a as usize, b) {
-                            let old = &old_pairs[ok];
-                            if old.flags & 1 != 0 {
-                                slot.hist = old.hist * sign;
-                                slot.flags = old.flags;
+                            if old_flags[ok] & 1 != 0 {
+                                hc[o] = old_hist[ok] * sign;
+                                fc[o] = old_flags[ok];
                             }
                         }
                     }
                 });
         }
-        self.pairs = pairs;
+        self.rec_force = vec![D::V::zero(); hist.len()];
+        self.rec_valid = false;
+        self.plan = BlockPlan::default();
+        self.hist = hist;
+        self.pflags = flags;
         self.nl = nl;
         self.x_ref.clone_from(&self.x);
         self.rebuilds += 1;
@@ -619,182 +754,386 @@ impl<D: Dim> World<D> {
     }
 
     fn compute_forces_law<const HERTZ: bool>(&mut self) -> Result<(), DemError> {
-        let n = self.len();
-        let dt = self.cfg.dt;
-        let limit_force = self.cfg.contact.limit_force;
-        let max_frac = self.cfg.max_overlap_fraction;
-        let (x, v, w, r, inv_m, species) = (
-            &self.x,
-            &self.v,
-            &self.w,
-            &self.r,
-            &self.inv_m,
-            &self.species,
-        );
-        let table = &self.table;
-        let nl = &self.nl;
-        // split pair slots into per-chunk row ranges
-        let nchunks = n.div_ceil(CHUNK);
-        let mut parts: Vec<(usize, &mut [PairSlot<D>])> = Vec::with_capacity(nchunks);
-        let mut rest: &mut [PairSlot<D>] = &mut self.pairs;
-        for c in 0..nchunks {
-            let lo = nl.start[c * CHUNK] as usize;
-            let hi = nl.start[((c + 1) * CHUNK).min(n)] as usize;
-            let (a, b) = rest.split_at_mut(hi - lo);
-            parts.push((c, a));
-            rest = b;
-        }
-        // 3. pair kernel
-        let bad: Option<(usize, f64)> = parts
-            .into_par_iter()
-            .map(|(c, slots)| {
-                let mut bad: Option<(usize, f64)> = None;
-                let i0 = c * CHUNK;
-                let i1 = ((c + 1) * CHUNK).min(n);
-                let kbase = nl.start[i0] as usize;
-                for i in i0..i1 {
-                    let xi = x[i];
-                    let ri = r[i];
-                    let si = species[i] as usize;
-                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                        let slot = &mut slots[k - kbase];
-                        let j = nl.j[k] as usize;
-                        let d = xi - x[j];
-                        let rs = ri + r[j];
-                        let d2 = d.norm2();
-                        if d2 >= rs * rs {
-                            if slot.flags != 0 {
-                                *slot = PairSlot::default();
-                            }
-                            continue;
-                        }
-                        let dist = d2.sqrt();
-                        let nrm = d * (1.0 / dist);
-                        let delta = rs - dist;
-                        if delta > max_frac * ri.min(r[j]) && bad.is_none() {
-                            bad = Some((i, delta / ri.min(r[j])));
-                        }
-                        let ai = ri - 0.5 * delta;
-                        let aj = r[j] - 0.5 * delta;
-                        let vc = (v[i] - v[j]) - D::cross_av(w[i] * ai + w[j] * aj, nrm);
-                        let p = table.get(si, species[j] as usize);
-                        let input = ContactInput::<D> {
-                            n: nrm,
-                            delta,
-                            vc,
-                            mstar: 1.0 / (inv_m[i] + inv_m[j]),
-                            rstar: if HERTZ { ri * r[j] / rs } else { 0.0 },
-                        };
-                        let out =
-                            contact_force::<D, HERTZ>(p, limit_force, dt, &input, &mut slot.hist);
-                        let c = D::cross_vv(nrm, out.ft);
-                        slot.force = out.force;
-                        slot.tq_i = c * (-ai);
-                        slot.tq_j = c * (-aj);
-                        slot.flags = 1 | ((out.sliding as u8) << 1);
-                    }
-                }
-                bad
-            })
-            .reduce(|| None, |a, b| if a.is_some() { a } else { b });
+        let bad = self.pair_forces::<HERTZ>();
         if let Some((i, frac)) = bad {
             return Err(self.blow_up(
                 i,
                 format!("overlap of {:.1} % of the smaller radius", 100.0 * frac),
             ));
         }
-        // 4a. gather + walls
-        let nw = self.walls.len();
-        let pairs = &self.pairs;
-        let walls = &self.walls;
-        let wall_species = &self.wall_species;
-        let mut wall_bad: Option<(usize, f64)> = None;
-        let (f, t) = (&mut self.f, &mut self.t);
-        let wall_slots = &mut self.wall_slots;
-        let wchunk = CHUNK * nw.max(1);
-        let mut dummy: Vec<WallSlot<D>> = Vec::new();
-        let wslots: &mut Vec<WallSlot<D>> = if nw == 0 {
-            dummy.resize(n, WallSlot::default());
-            &mut dummy
-        } else {
-            wall_slots
-        };
-        let wb: Option<(usize, f64)> = f
-            .par_chunks_mut(CHUNK)
-            .zip(t.par_chunks_mut(CHUNK))
-            .zip(wslots.par_chunks_mut(wchunk))
-            .enumerate()
-            .map(|(c, ((fc, tc), wc))| {
-                let mut bad = None;
-                let base = c * CHUNK;
-                for o in 0..fc.len() {
-                    let p = base + o;
-                    let mut fp = D::V::zero();
-                    let mut tp = D::A::zero();
-                    for k in nl.start[p] as usize..nl.start[p + 1] as usize {
-                        let s = &pairs[k];
-                        fp += s.force;
-                        tp += s.tq_i;
-                    }
-                    for q in nl.rev_start[p] as usize..nl.rev_start[p + 1] as usize {
-                        let s = &pairs[nl.rev[q] as usize];
-                        fp -= s.force;
-                        tp += s.tq_j;
-                    }
-                    for (wi, wall) in walls.iter().enumerate() {
-                        let slot = &mut wc[o * nw + wi];
-                        match wall.probe(x[p], r[p]) {
-                            None => {
-                                if slot.flags != 0 {
-                                    *slot = WallSlot::default();
-                                }
-                            }
-                            Some(pr) => {
-                                if pr.delta > max_frac * r[p] && bad.is_none() {
-                                    bad = Some((p, pr.delta / r[p]));
-                                }
-                                let a = r[p] - 0.5 * pr.delta;
-                                let xc = x[p] - pr.normal * a;
-                                let vc =
-                                    v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
-                                let par = table.get(species[p] as usize, wall_species[wi] as usize);
-                                let input = ContactInput::<D> {
-                                    n: pr.normal,
-                                    delta: pr.delta,
-                                    vc,
-                                    mstar: 1.0 / inv_m[p],
-                                    rstar: r[p],
-                                };
-                                let out = contact_force::<D, HERTZ>(
-                                    par,
-                                    limit_force,
-                                    dt,
-                                    &input,
-                                    &mut slot.hist,
-                                );
-                                fp += out.force;
-                                tp += D::cross_vv(pr.normal, out.ft) * (-a);
-                                slot.force = out.force;
-                                slot.flags = 1 | ((out.sliding as u8) << 1);
-                            }
-                        }
-                    }
-                    fc[o] = fp;
-                    tc[o] = tp;
-                }
-                bad
-            })
-            .reduce(|| None, |a, b| if a.is_some() { a } else { b });
-        if wb.is_some() {
-            wall_bad = wb;
-        }
-        if let Some((p, frac)) = wall_bad {
+        if let Some((p, frac)) = self.wall_forces::<HERTZ>() {
             return Err(self.blow_up(
                 p,
                 format!("wall overlap of {:.1} % of the radius", 100.0 * frac),
             ));
         }
         Ok(())
+    }
+
+    /// The pair kernel for pair (i, j) with its spring `hist` and `flags`.
+    /// Returns the force on i, n × F_t and the two lever arms, or `None` when apart.
+    #[inline(always)]
+    fn pair_kernel<const HERTZ: bool>(
+        &self,
+        i: usize,
+        j: usize,
+        hist: &mut D::V,
+        flags: &mut u8,
+        bad: &mut Option<(usize, f64)>,
+    ) -> Option<(D::V, D::A, f64, f64)> {
+        // SAFETY: i and j come from the Verlet list, which only holds indices
+        // below len(); every per-particle array has len() entries.
+        debug_assert!(i < self.len() && j < self.len());
+        let (xi, xj, ri, rj) = unsafe {
+            (
+                *self.x.get_unchecked(i),
+                *self.x.get_unchecked(j),
+                *self.r.get_unchecked(i),
+                *self.r.get_unchecked(j),
+            )
+        };
+        let d = xi - xj;
+        let rs = ri + rj;
+        let d2 = d.norm2();
+        if d2 >= rs * rs {
+            if *flags != 0 {
+                *flags = 0;
+                *hist = D::V::zero();
+            }
+            return None;
+        }
+        let dist = d2.sqrt();
+        let nrm = d * (1.0 / dist);
+        let delta = rs - dist;
+        let rmin = ri.min(rj);
+        if delta > self.cfg.max_overlap_fraction * rmin && bad.is_none() {
+            *bad = Some((i, delta / rmin));
+        }
+        let ai = ri - 0.5 * delta;
+        let aj = rj - 0.5 * delta;
+        // SAFETY: as above.
+        let (vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
+            (
+                *self.v.get_unchecked(i),
+                *self.v.get_unchecked(j),
+                *self.w.get_unchecked(i),
+                *self.w.get_unchecked(j),
+                *self.inv_m.get_unchecked(i),
+                *self.inv_m.get_unchecked(j),
+                *self.species.get_unchecked(i) as usize,
+                *self.species.get_unchecked(j) as usize,
+            )
+        };
+        let vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
+        let p = self.table.get(si, sj);
+        let input = ContactInput::<D> {
+            n: nrm,
+            delta,
+            vc,
+            mstar: 1.0 / (mi + mj),
+            rstar: if HERTZ { ri * rj / rs } else { 0.0 },
+        };
+        let out =
+            contact_force::<D, HERTZ>(p, self.cfg.contact.limit_force, self.cfg.dt, &input, hist);
+        *flags = 1 | ((out.sliding as u8) << 1);
+        Some((out.force, D::cross_vv(nrm, out.ft), ai, aj))
+    }
+
+    /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose force
+    /// and torque slices are `fb`, `tb`: local pairs are evaluated and
+    /// accumulated on both sides; block-crossing ones (partner ≥ `i1`) are read
+    /// back from `remote` (this block's pass-A results, in pair order).
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn rows_local<const HERTZ: bool>(
+        &self,
+        i0: usize,
+        i1: usize,
+        kbase: usize,
+        hist: &mut [D::V],
+        flags: &mut [u8],
+        remote: &[PairForce<D>],
+        rec: Option<&mut [D::V]>,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        bad: &mut Option<(usize, f64)>,
+    ) {
+        let nl = &self.nl;
+        let k_end = nl.start[i1] as usize;
+        assert!(
+            k_end - kbase <= hist.len()
+                && k_end - kbase <= flags.len()
+                && i1 - i0 <= fb.len()
+                && i1 - i0 <= tb.len()
+        );
+        let mut rcur = 0usize;
+        let mut rec = rec;
+        for i in i0..i1 {
+            let mut fo = D::V::zero();
+            let mut to = D::A::zero();
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let o = k - kbase;
+                // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
+                // the list invariant, and j − i0 < i1 − i0 ≤ fb.len() for local pairs.
+                unsafe {
+                    let j = *nl.j.get_unchecked(k) as usize;
+                    if j >= i1 {
+                        let pf = &remote[rcur];
+                        rcur += 1;
+                        if pf.touching {
+                            fo += pf.force;
+                            to += pf.tq_i;
+                        }
+                        continue;
+                    }
+                    if let Some((force, c, ai, aj)) = self.pair_kernel::<HERTZ>(
+                        i,
+                        j,
+                        hist.get_unchecked_mut(o),
+                        flags.get_unchecked_mut(o),
+                        bad,
+                    ) {
+                        if let Some(r) = rec.as_deref_mut() {
+                            r[o] = force;
+                        }
+                        fo += force;
+                        to += c * (-ai);
+                        *fb.get_unchecked_mut(j - i0) -= force;
+                        *tb.get_unchecked_mut(j - i0) += c * (-aj);
+                    }
+                }
+            }
+            fb[i - i0] += fo;
+            tb[i - i0] += to;
+        }
+    }
+
+    /// Pair forces into `f` and `t`, in parallel over blocks of consecutive
+    /// (spatially sorted) particles, with the result bitwise equal to the plain
+    /// serial loop "for each row i, for each pair (i, j): f[i] += F, f[j] −= F"
+    /// for any thread count and any block size:
+    ///
+    /// - the serial loop adds to particle p first every pair where p is `j`,
+    ///   by increasing pair index, then (summed on its own) its own row;
+    /// - pairs whose `j` lies in a later block ("remote") are evaluated first
+    ///   (pass A) and stored; pass A' subtracts them, in pair order, from the
+    ///   particles of the block they point into (they all precede that block's
+    ///   own rows, so they come first in the serial order too);
+    /// - pass B runs the serial loop inside each block, evaluating the local
+    ///   pairs and reading back the stored remote ones for the row sums.
+    ///
+    /// Every pass mutates only its own block's slices, so no locks, atomics or
+    /// shared mutable state are needed. One thread means one block.
+    fn pair_forces<const HERTZ: bool>(&mut self) -> Option<(usize, f64)> {
+        let n = self.len();
+        // The block partition does not change the result (see above), so it
+        // may follow the thread count: few large blocks keep remote pairs rare.
+        let threads = rayon::current_num_threads();
+        let block = if threads == 1 {
+            n.max(1)
+        } else {
+            n.div_ceil(2 * threads).max(MIN_BLOCK)
+        };
+        if self.plan.block != block || self.plan.kb.is_empty() {
+            self.plan = BlockPlan::new(&self.nl, n, block);
+            self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
+        }
+        let record = self.record;
+        let mut hist = std::mem::take(&mut self.hist);
+        let mut flags = std::mem::take(&mut self.pflags);
+        let mut remote_force = std::mem::take(&mut self.remote_force);
+        let mut rec_force = std::mem::take(&mut self.rec_force);
+        let mut f = std::mem::take(&mut self.f);
+        let mut t = std::mem::take(&mut self.t);
+        let this = &*self;
+        let plan = &this.plan;
+        let kb = &plan.kb;
+        fn split_blocks<'a, T>(mut rest: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+            let mut out = Vec::with_capacity(bounds.len());
+            for w in bounds.windows(2) {
+                let (a, b) = rest.split_at_mut(w[1] - w[0]);
+                out.push(a);
+                rest = b;
+            }
+            out
+        }
+        // pass A: remote pairs
+        let bad_a = if plan.remote.is_empty() {
+            None
+        } else {
+            split_blocks(&mut hist, kb)
+                .into_par_iter()
+                .zip(split_blocks(&mut flags, kb))
+                .zip(split_blocks(&mut remote_force, &plan.remote_start))
+                .enumerate()
+                .map(|(b, ((hb, flb), rf))| {
+                    let mut bad = None;
+                    for (slot, &(i, k)) in rf
+                        .iter_mut()
+                        .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
+                    {
+                        let o = k as usize - kb[b];
+                        let j = this.nl.j[k as usize] as usize;
+                        *slot = match this.pair_kernel::<HERTZ>(
+                            i as usize,
+                            j,
+                            &mut hb[o],
+                            &mut flb[o],
+                            &mut bad,
+                        ) {
+                            Some((force, c, ai, aj)) => PairForce {
+                                force,
+                                tq_i: c * (-ai),
+                                tq_j: c * (-aj),
+                                touching: true,
+                            },
+                            None => PairForce::default(),
+                        };
+                    }
+                    bad
+                })
+                .reduce(|| None, |a, b| a.or(b))
+        };
+        // pass A': incoming remote pairs, by particle then pair index
+        let rf_r = &remote_force;
+        f.par_chunks_mut(block)
+            .zip(t.par_chunks_mut(block))
+            .enumerate()
+            .for_each(|(b, (fb, tb))| {
+                fb.iter_mut().for_each(|v| *v = D::V::zero());
+                tb.iter_mut().for_each(|v| *v = D::A::zero());
+                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
+                {
+                    let pf = &rf_r[ri as usize];
+                    if pf.touching {
+                        fb[po as usize] -= pf.force;
+                        tb[po as usize] += pf.tq_j;
+                    }
+                }
+            });
+        // pass B: local pairs, serial order inside each block
+        let recs: Vec<Option<&mut [D::V]>> = if record {
+            split_blocks(&mut rec_force, kb)
+                .into_iter()
+                .map(Some)
+                .collect()
+        } else {
+            (0..kb.len() - 1).map(|_| None).collect()
+        };
+        let bad_b = split_blocks(&mut hist, kb)
+            .into_par_iter()
+            .zip(split_blocks(&mut flags, kb))
+            .zip(recs)
+            .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
+            .enumerate()
+            .map(|(b, (((hb, flb), rec), (fb, tb)))| {
+                let mut bad = None;
+                let (i0, i1) = (b * block, ((b + 1) * block).min(n));
+                let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
+                this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, &mut bad);
+                bad
+            })
+            .reduce(|| None, |a, b| a.or(b));
+        if record {
+            // block-crossing pairs: their forces are in remote_force
+            for (r, &(_, k)) in plan.remote.iter().enumerate() {
+                rec_force[k as usize] = remote_force[r].force;
+            }
+        }
+        self.hist = hist;
+        self.pflags = flags;
+        self.remote_force = remote_force;
+        self.rec_force = rec_force;
+        self.rec_valid = record;
+        self.f = f;
+        self.t = t;
+        bad_a.or(bad_b)
+    }
+
+    /// Wall contacts, added to `f` and `t` per particle (after the pair sums).
+    fn wall_forces<const HERTZ: bool>(&mut self) -> Option<(usize, f64)> {
+        let nw = self.walls.len();
+        if nw == 0 {
+            return None;
+        }
+        let mut f = std::mem::take(&mut self.f);
+        let mut t = std::mem::take(&mut self.t);
+        let mut slots = std::mem::take(&mut self.wall_slots);
+        let mut touch = std::mem::take(&mut self.wall_touch);
+        let this = &*self;
+        let (x, v, w, r) = (&this.x, &this.v, &this.w, &this.r);
+        let bad = f
+            .par_chunks_mut(CHUNK)
+            .zip(t.par_chunks_mut(CHUNK))
+            .zip(slots.par_chunks_mut(CHUNK * nw))
+            .zip(touch.par_chunks_mut(CHUNK * nw))
+            .enumerate()
+            .map(|(c, (((fc, tc), wc), tw))| {
+                let mut bad = None;
+                let p0 = c * CHUNK;
+                let len = fc.len();
+                let mut hits = Vec::new();
+                // walls outer, particles inner: each particle still adds its wall
+                // forces in wall order, so the sums do not depend on the loop order
+                for (wi, wall) in this.walls.iter().enumerate() {
+                    hits.clear();
+                    wall.probe_batch(&x[p0..p0 + len], &r[p0..p0 + len], &mut hits);
+                    let mut next = 0usize;
+                    for &(o, pr) in &hits {
+                        let o = o as usize;
+                        for q in next..o {
+                            if tw[q * nw + wi] != 0 {
+                                tw[q * nw + wi] = 0;
+                                wc[q * nw + wi] = WallSlot::default();
+                            }
+                        }
+                        next = o + 1;
+                        let p = p0 + o;
+                        let slot = &mut wc[o * nw + wi];
+                        if pr.delta > this.cfg.max_overlap_fraction * r[p] && bad.is_none() {
+                            bad = Some((p, pr.delta / r[p]));
+                        }
+                        let a = r[p] - 0.5 * pr.delta;
+                        let xc = x[p] - pr.normal * a;
+                        let vc = v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
+                        let par = this
+                            .table
+                            .get(this.species[p] as usize, this.wall_species[wi] as usize);
+                        let input = ContactInput::<D> {
+                            n: pr.normal,
+                            delta: pr.delta,
+                            vc,
+                            mstar: 1.0 / this.inv_m[p],
+                            rstar: r[p],
+                        };
+                        let out = contact_force::<D, HERTZ>(
+                            par,
+                            this.cfg.contact.limit_force,
+                            this.cfg.dt,
+                            &input,
+                            &mut slot.hist,
+                        );
+                        fc[o] += out.force;
+                        tc[o] += D::cross_vv(pr.normal, out.ft) * (-a);
+                        slot.force = out.force;
+                        slot.flags = 1 | ((out.sliding as u8) << 1);
+                        tw[o * nw + wi] = 1;
+                    }
+                    for q in next..len {
+                        if tw[q * nw + wi] != 0 {
+                            tw[q * nw + wi] = 0;
+                            wc[q * nw + wi] = WallSlot::default();
+                        }
+                    }
+                }
+                bad
+            })
+            .reduce(|| None, |a, b| a.or(b));
+        self.f = f;
+        self.t = t;
+        self.wall_slots = slots;
+        self.wall_touch = touch;
+        bad
     }
 
     /// Move walls (servo, meshes) — called by drivers between steps.
@@ -834,10 +1173,14 @@ impl<D: Dim> World<D> {
         for i in 0..self.len() {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
             {
-                let s = &self.pairs[k];
-                if s.flags & 1 == 0 {
+                let fl = self.pflags[k];
+                if fl & 1 == 0 {
                     continue;
                 }
+                assert!(
+                    self.rec_valid,
+                    "contact forces were not recorded at the last evaluation (World::set_record_contacts)"
+                );
                 let j = self.nl.j[k] as usize;
                 // orient so that i has the smaller id
                 let (a, b, sign) = if self.id[i] < self.id[j] {
@@ -849,7 +1192,7 @@ impl<D: Dim> World<D> {
                 let dist = d.norm();
                 let n = d * (1.0 / dist);
                 let delta = self.r[a] + self.r[b] - dist;
-                let force = s.force * sign;
+                let force = self.rec_force[k] * sign;
                 let fnm = force.dot(n);
                 let ft = force - n * fnm;
                 let point = self.x[a] - n * (self.r[a] - 0.5 * delta);
@@ -863,7 +1206,7 @@ impl<D: Dim> World<D> {
                     overlap: delta,
                     fn_mag: fnm,
                     ft: ft.to3(),
-                    sliding: s.flags & 2 != 0,
+                    sliding: fl & 2 != 0,
                 });
             }
         }
@@ -935,7 +1278,7 @@ impl<D: Dim> World<D> {
                     let rs = self.r[i] * self.r[j] / (self.r[i] + self.r[j]);
                     e += 0.4 * p.kn * (rs * delta).sqrt() * delta * delta;
                 } else {
-                    e += 0.5 * p.kn * delta * delta + 0.5 * p.kt * self.pairs[k].hist.norm2();
+                    e += 0.5 * p.kn * delta * delta + 0.5 * p.kt * self.hist[k].norm2();
                 }
             }
         }

@@ -1,0 +1,165 @@
+//! `repro bench …`: timed runs of reference problems.
+
+use anyhow::{Context, Result};
+use clap::{Subcommand, ValueEnum};
+use dem::reference::{DrumModel, ReferenceDrum};
+use std::time::Instant;
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+pub enum Model {
+    Hooke,
+    Hertz,
+}
+
+#[derive(Subcommand)]
+pub enum BenchCmd {
+    /// The reference rotating drum of shared/bench (16,000 spheres, Fr = 1),
+    /// timed from a settled, rotating state. Prints particle_steps_per_s= and state_hash=.
+    Drum {
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Timed steps.
+        #[arg(long, default_value_t = 3000)]
+        steps: u64,
+        #[arg(long, value_enum, default_value_t = Model::Hooke)]
+        model: Model,
+        /// Untimed steps, as the LIGGGHTS deck: settling and spin-up (Hooke,
+        /// bench/liggghts/in.fill), then warm steps in the timed model (in.bench nspin).
+        #[arg(long, default_value_t = 8000)]
+        settle_steps: u64,
+        #[arg(long, default_value_t = 40000)]
+        spin_steps: u64,
+        #[arg(long, default_value_t = 500)]
+        warm_steps: u64,
+        /// Number of particles (default: the reference 16,000).
+        #[arg(long)]
+        particles: Option<usize>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Do not read or write the prepared state under target/repro-bench/
+        /// (by default the settled, spun-up bed is prepared once and reused, so
+        /// that every timed run starts from the same bytes).
+        #[arg(long)]
+        no_cache: bool,
+    },
+}
+
+pub fn run(cmd: BenchCmd) -> Result<i32> {
+    match cmd {
+        BenchCmd::Drum {
+            threads,
+            steps,
+            model,
+            settle_steps,
+            spin_steps,
+            warm_steps,
+            particles,
+            seed,
+            no_cache,
+        } => {
+            let mut b = rayon::ThreadPoolBuilder::new();
+            if let Some(t) = threads {
+                b = b.num_threads(t);
+            }
+            let pool = b.build().context("thread pool")?;
+            let nthreads = pool.current_num_threads();
+            pool.install(|| -> Result<i32> {
+                let mut drum = ReferenceDrum::default();
+                if let Some(n) = particles {
+                    drum.particles = n;
+                }
+                let dm = match model {
+                    Model::Hooke => DrumModel::Hooke,
+                    Model::Hertz => DrumModel::Hertz,
+                };
+                let t0 = Instant::now();
+                let cache = std::path::PathBuf::from(format!(
+                    "target/repro-bench/drum-n{}-seed{seed}-settle{settle_steps}-spin{spin_steps}.state",
+                    drum.particles
+                ));
+                let mut w = match (!no_cache).then(|| std::fs::read(&cache).ok()).flatten() {
+                    Some(bytes) => {
+                        let mut w = drum.world(dm);
+                        drum.spin(&mut w, drum.omega);
+                        for p in decode_state(&bytes).context("bench state cache")? {
+                            w.add_particle(p);
+                        }
+                        w
+                    }
+                    None => {
+                        let w = drum.prepared(dm, seed, settle_steps, spin_steps)?;
+                        if !no_cache {
+                            std::fs::create_dir_all(cache.parent().unwrap())?;
+                            let tmp = cache.with_extension("tmp");
+                            std::fs::write(&tmp, encode_state(&w.particles()))?;
+                            std::fs::rename(&tmp, &cache)?;
+                        }
+                        w
+                    }
+                };
+                for _ in 0..warm_steps {
+                    w.step()?;
+                }
+                let prep = t0.elapsed().as_secs_f64();
+                let rebuilds0 = w.rebuilds();
+                w.set_record_contacts(false);
+                let t1 = Instant::now();
+                for _ in 0..steps {
+                    w.step()?;
+                }
+                let wall = t1.elapsed().as_secs_f64();
+                let rate = (w.len() as f64 * steps as f64) / wall;
+                println!(
+                    "bench drum model={model:?} threads={nthreads} particles={} steps={steps} dt={:e} prep_s={prep:.2} timed_s={wall:.3} rebuilds={} touching_pairs={} list_pairs={} remote_fraction={:.3}",
+                    w.len(),
+                    w.dt(),
+                    w.rebuilds() - rebuilds0,
+                    w.touching_pairs(),
+                    w.list_stats().0,
+                    w.list_stats().1
+                );
+                println!("particle_steps_per_s={rate:.0}");
+                println!("state_hash={}", store::hash_bytes(&w.state_bytes()));
+                Ok(0)
+            })
+        }
+    }
+}
+
+/// Particle records of the cached bench state: id, x, v, ω, r (little endian).
+/// Tangential histories are not kept; the untimed warm-up steps rebuild them.
+fn encode_state(ps: &[dem::ParticleState]) -> Vec<u8> {
+    let mut b = Vec::with_capacity(ps.len() * 88);
+    for p in ps {
+        b.extend_from_slice(&p.id.to_le_bytes());
+        for c in p
+            .position
+            .iter()
+            .chain(&p.velocity)
+            .chain(&p.omega)
+            .chain(std::iter::once(&p.radius))
+        {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    b
+}
+
+fn decode_state(b: &[u8]) -> Result<Vec<dem::ParticleInit<dem::Dim3>>> {
+    anyhow::ensure!(b.len() % 88 == 0, "truncated state file");
+    Ok(b.chunks_exact(88)
+        .map(|c| {
+            let f = |k: usize| f64::from_le_bytes(c[8 + 8 * k..16 + 8 * k].try_into().unwrap());
+            dem::ParticleInit {
+                id: u64::from_le_bytes(c[0..8].try_into().unwrap()),
+                position: nalgebra::Vector3::new(f(0), f(1), f(2)),
+                velocity: nalgebra::Vector3::new(f(3), f(4), f(5)),
+                omega: nalgebra::Vector3::new(f(6), f(7), f(8)),
+                radius: f(9),
+                species: 0,
+                tag: 0,
+            }
+        })
+        .collect())
+}
