@@ -150,8 +150,11 @@ impl Region {
             } => {
                 let mut l = [center[0] - radius, center[1] - radius, center[2] - radius];
                 let mut h = [center[0] + radius, center[1] + radius, center[2] + radius];
-                l[axis] = lo;
-                h[axis] = hi;
+                // along the axis (3D); a 2D disk region leaves lo/hi infinite
+                if lo.is_finite() && hi.is_finite() {
+                    l[axis] = lo;
+                    h[axis] = hi;
+                }
                 (l, h)
             }
         }

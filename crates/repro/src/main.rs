@@ -1,6 +1,8 @@
 //! The `repro` command line. Thin: parsing arguments and wiring crates.
 
 mod bench;
+mod progress;
+mod sim;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -18,6 +20,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run one simulation from a scenario file; writes DIR/frames.parquet,
+    /// DIR/contacts.parquet (when contacts are requested) and DIR/run.json.
+    Sim {
+        scenario: std::path::PathBuf,
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Benchmarks of the engine.
     Bench {
         #[command(subcommand)]
@@ -29,6 +41,11 @@ fn main() {
     let cli = Cli::parse();
     let r: Result<i32> = match cli.cmd {
         Cmd::Bench { what } => bench::run(what),
+        Cmd::Sim {
+            scenario,
+            out,
+            threads,
+        } => sim::run(&scenario, &out, threads),
     };
     match r {
         Ok(code) => std::process::exit(code),

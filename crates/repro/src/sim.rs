@@ -1,0 +1,112 @@
+//! `repro sim SCENARIO.yaml --out DIR`: one simulation from a scenario file.
+
+use anyhow::{Context, Result};
+use dem::sink::{Sink, SinkError};
+use dem::{ContactState, ParticleState};
+use scenario::ScenarioError;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use store::{ContactRow, ParticleRow, SimWriter};
+
+/// Adapts the engine's sink to the Parquet writer.
+struct ParquetSink(SimWriter);
+
+impl Sink for ParquetSink {
+    fn frame(&mut self, time: f64, _step: u64, ps: &[ParticleState]) -> Result<(), SinkError> {
+        self.0.frame(
+            time,
+            ps.iter().map(|p| ParticleRow {
+                id: p.id,
+                position: p.position,
+                velocity: p.velocity,
+                omega: p.omega,
+                radius: p.radius,
+                species: p.species,
+                tag: p.tag,
+            }),
+        )?;
+        Ok(())
+    }
+    fn contacts(&mut self, time: f64, _step: u64, cs: &[ContactState]) -> Result<(), SinkError> {
+        self.0.contacts(
+            time,
+            cs.iter().map(|c| ContactRow {
+                i: c.i,
+                j: c.j.map_or(-1, |j| j as i64),
+                wall: c.wall.map_or(-1, |w| w as i64),
+                point: c.point,
+                normal: c.normal,
+                branch: c.branch,
+                overlap: c.overlap,
+                fn_mag: c.fn_mag,
+                ft: c.ft,
+                sliding: c.sliding,
+            }),
+        )?;
+        Ok(())
+    }
+}
+
+/// Exit code 2 for bad input (every problem printed), 1 for a failed run.
+pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
+    let sc = match scenario::load(file) {
+        Ok(s) => s,
+        Err(ScenarioError::Invalid(p)) => {
+            eprintln!("{p}");
+            eprintln!("error: {} problem(s) in {}", p.len(), file.display());
+            return Ok(2);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        b = b.num_threads(t);
+    }
+    let pool = b.build().context("thread pool")?;
+    pool.install(|| -> Result<i32> {
+        let mut built = match sc.build() {
+            Ok(b) => b,
+            Err(ScenarioError::Invalid(p)) => {
+                eprintln!("{p}");
+                eprintln!("error: {} problem(s) in {}", p.len(), file.display());
+                return Ok(2);
+            }
+            Err(e) => return Err(e.into()),
+        };
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let meta = vec![
+            ("repro.scenario".to_string(), file.display().to_string()),
+            ("repro.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ];
+        let writer = SimWriter::create(out, sc.output.contacts_every.is_some(), &meta)?;
+        let mut sink = ParquetSink(writer);
+        let bar = crate::progress::bar(&format!("sim {}", file.display()));
+        let t0 = Instant::now();
+        let stats = built.world.run(&built.plan, &mut sink, &mut |f| bar.set_fraction(f));
+        let wall = t0.elapsed().as_secs_f64();
+        bar.finish();
+        let stats = stats.with_context(|| format!("simulation of {} failed (outputs so far not published)", file.display()))?;
+        let (frame_rows, contact_rows) = sink.0.finish()?;
+        let n = built.world.len();
+        let report = serde_json::json!({
+            "scenario": file.display().to_string(),
+            "dimension": built.world.dimension(),
+            "particles": n,
+            "steps": stats.steps,
+            "dt": built.world.dt(),
+            "critical_dt": built.world.critical_dt(),
+            "duration": sc.duration,
+            "frames": stats.frames,
+            "frame_rows": frame_rows,
+            "contact_snapshots": stats.contact_snapshots,
+            "contact_rows": contact_rows,
+            "wall_seconds": wall,
+            "particle_steps_per_second": if wall > 0.0 { n as f64 * stats.steps as f64 / wall } else { 0.0 },
+            "threads": rayon::current_num_threads(),
+            "state_hash": store::hash_bytes(&built.world.state_bytes()),
+        });
+        store::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&report)?.as_bytes())?;
+        println!("wrote {} ({} frames, {} steps, {:.2} s)", PathBuf::from(out).display(), stats.frames, stats.steps, wall);
+        Ok(0)
+    })
+}

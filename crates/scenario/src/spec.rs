@@ -1,0 +1,762 @@
+//! The scenario schema and its checked reader.
+
+use crate::ScenarioError;
+use yamlcheck::{Map, Node, Problems};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialSpec {
+    pub name: String,
+    pub density: f64,
+    pub youngs_modulus: Option<f64>,
+    pub poisson_ratio: Option<f64>,
+    pub line: usize,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactSpec {
+    /// `linear` or `hertz_mindlin`.
+    pub model: String,
+    pub restitution: f64,
+    pub friction: f64,
+    pub kn: Option<f64>,
+    pub kt: Option<f64>,
+    pub kt_over_kn: f64,
+    /// `from_kt` (default), `equal_normal`, `none`.
+    pub tangential_damping: String,
+    pub limit_force: bool,
+}
+
+/// Override of the contact constants for one pair of materials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InteractionSpec {
+    pub between: [String; 2],
+    pub friction: Option<f64>,
+    pub restitution: Option<f64>,
+    pub kn: Option<f64>,
+    pub kt: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleSpec {
+    pub id: u64,
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub omega: [f64; 3],
+    pub radius: f64,
+    pub material: String,
+    pub tag: u32,
+    pub line: usize,
+    pub col: usize,
+}
+
+/// Random packing of a region (see `dem::packing`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PackingSpec {
+    pub count: usize,
+    pub material: String,
+    pub seed: u64,
+    pub region: dem::packing::Region,
+    pub size: dem::packing::SizeDistribution,
+    pub tag: u32,
+    pub first_id: u64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum WallKind {
+    Plane {
+        point: [f64; 3],
+        normal: [f64; 3],
+    },
+    Cylinder {
+        point: [f64; 3],
+        axis: [f64; 3],
+        radius: f64,
+    },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct WallSpec {
+    pub kind: WallKind,
+    pub friction: Option<f64>,
+    pub restitution: Option<f64>,
+    pub kn: Option<f64>,
+    pub kt: Option<f64>,
+    pub material: Option<String>,
+    /// Surface rotation rate (rad/s) about `rotation_axis` through `point`.
+    pub angular_velocity: f64,
+    pub rotation_axis: [f64; 3],
+    pub velocity: [f64; 3],
+    pub line: usize,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum DtSpec {
+    Seconds(f64),
+    FractionOfCritical(f64),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputSpec {
+    pub frames_every: Option<f64>,
+    pub contacts_every: Option<f64>,
+}
+
+/// A checked scenario file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub file: String,
+    pub dimension: usize,
+    pub duration: f64,
+    pub dt: DtSpec,
+    pub dt_pos: (usize, usize),
+    pub gravity: [f64; 3],
+    pub materials: Vec<MaterialSpec>,
+    pub contact: ContactSpec,
+    pub interactions: Vec<InteractionSpec>,
+    pub particles: Vec<ParticleSpec>,
+    pub packings: Vec<PackingSpec>,
+    pub walls: Vec<WallSpec>,
+    pub output: OutputSpec,
+    /// 2D only: `sphere` (spheres restricted to the plane) or `disk`.
+    pub mass_model: dem::MassModel,
+    pub skin: Option<f64>,
+    pub max_overlap_fraction: f64,
+}
+
+/// Read and check a scenario file.
+pub fn load(path: &std::path::Path) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    load_str(&text, &path.display().to_string())
+}
+
+fn pad3(v: &[f64]) -> [f64; 3] {
+    [
+        v.first().copied().unwrap_or(0.0),
+        v.get(1).copied().unwrap_or(0.0),
+        v.get(2).copied().unwrap_or(0.0),
+    ]
+}
+
+/// Check scenario text; `file` names it in messages.
+pub fn load_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+    let mut p = Problems::new(file);
+    let root = match yamlcheck::parse(text) {
+        Ok(r) => r,
+        Err((line, col, msg)) => {
+            p.at(line, col, "", format!("YAML syntax error: {msg}"));
+            return Err(ScenarioError::Invalid(p));
+        }
+    };
+    let Some(mut m) = Map::open(&root, "", &mut p) else {
+        return Err(ScenarioError::Invalid(p));
+    };
+    let dimension = match m.u64("dimension", &mut p) {
+        Some(2) => 2,
+        Some(3) => 3,
+        Some(d) => {
+            m.check("dimension", d as f64, false, "must be 2 or 3", &mut p);
+            3
+        }
+        None => 3,
+    };
+    let dim = dimension;
+    let duration = m.positive("duration", &mut p).unwrap_or(0.0);
+    let (dt, dt_pos) = read_dt(&mut m, &mut p);
+    let gravity = m
+        .vector("gravity", dim, false, &mut p)
+        .map(|v| pad3(&v))
+        .unwrap_or([0.0; 3]);
+    let materials = read_materials(&mut m, &mut p);
+    let contact = read_contact(&mut m, &mut p);
+    let mat_names: Vec<&str> = materials.iter().map(|x| x.name.as_str()).collect();
+    let interactions = read_interactions(&mut m, &mat_names, &mut p);
+    let particles = read_particles(&mut m, dim, &mat_names, &mut p);
+    let packings = read_packings(&mut m, dim, &mat_names, &mut p);
+    let walls = read_walls(&mut m, dim, &mat_names, &mut p);
+    let output = match m.get("output") {
+        None => OutputSpec {
+            frames_every: None,
+            contacts_every: None,
+        },
+        Some(n) => match Map::open(n, "output", &mut p) {
+            None => OutputSpec {
+                frames_every: None,
+                contacts_every: None,
+            },
+            Some(mut o) => {
+                let fe = o
+                    .f64_opt("frames_every", &mut p)
+                    .and_then(|v| o.check("frames_every", v, v > 0.0, "must be positive", &mut p));
+                let ce = o.f64_opt("contacts_every", &mut p).and_then(|v| {
+                    o.check("contacts_every", v, v > 0.0, "must be positive", &mut p)
+                });
+                o.finish(&mut p);
+                OutputSpec {
+                    frames_every: fe,
+                    contacts_every: ce,
+                }
+            }
+        },
+    };
+    let mass_model = match m.choice("mass_model", &["sphere", "disk"], false, &mut p) {
+        Some("disk") => {
+            if dim != 2 {
+                p.node(
+                    m.get("mass_model").unwrap(),
+                    "mass_model",
+                    "`disk` is only meaningful with dimension: 2",
+                );
+            }
+            let t = m.f64_opt("thickness", &mut p).unwrap_or(1.0);
+            dem::MassModel::Disk { thickness: t }
+        }
+        _ => dem::MassModel::Sphere,
+    };
+    m.allow(&["thickness"]);
+    let skin = m
+        .f64_opt("skin", &mut p)
+        .and_then(|v| m.check("skin", v, v >= 0.0, "must be ≥ 0", &mut p));
+    let max_overlap_fraction = m
+        .f64_in("max_overlap_fraction", 0.0, 1.0, &mut p)
+        .unwrap_or(0.4);
+    if particles.is_empty()
+        && packings.is_empty()
+        && !p
+            .list
+            .iter()
+            .any(|x| x.path.starts_with("particles") || x.path.starts_with("packing"))
+    {
+        p.node(
+            &root,
+            "particles",
+            "no particles: give `particles` or `packing`",
+        );
+    }
+    m.finish(&mut p);
+    if !p.is_empty() {
+        return Err(ScenarioError::Invalid(p));
+    }
+    Ok(Scenario {
+        file: file.to_string(),
+        dimension,
+        duration,
+        dt,
+        dt_pos,
+        gravity,
+        materials,
+        contact,
+        interactions,
+        particles,
+        packings,
+        walls,
+        output,
+        mass_model,
+        skin,
+        max_overlap_fraction,
+    })
+}
+
+fn read_dt(m: &mut Map, p: &mut Problems) -> (DtSpec, (usize, usize)) {
+    let Some(n) = m.get("dt") else {
+        p.node(
+            m.node,
+            "dt",
+            "missing required key (seconds, or {fraction_of_critical: f})",
+        );
+        return (DtSpec::Seconds(0.0), (1, 1));
+    };
+    let pos = (n.line, n.col);
+    if let Some(v) = n.as_f64() {
+        if v <= 0.0 {
+            p.node(n, "dt", format!("must be positive (got {v})"));
+        }
+        return (DtSpec::Seconds(v), pos);
+    }
+    match Map::open(n, "dt", p) {
+        Some(mut d) => {
+            let f = d.positive("fraction_of_critical", p).unwrap_or(0.0);
+            d.finish(p);
+            (DtSpec::FractionOfCritical(f), pos)
+        }
+        None => (DtSpec::Seconds(0.0), pos),
+    }
+}
+
+fn read_materials(m: &mut Map, p: &mut Problems) -> Vec<MaterialSpec> {
+    let mut out = vec![];
+    let Some(n) = m.get("materials") else {
+        p.node(m.node, "materials", "missing required key");
+        return out;
+    };
+    let Some(mm) = Map::open(n, "materials", p) else {
+        return out;
+    };
+    for (k, v) in mm.entries() {
+        let path = format!("materials.{}", k.name);
+        let Some(mut x) = Map::open(v, &path, p) else {
+            continue;
+        };
+        let density = x.positive("density", p).unwrap_or(1.0);
+        let y = x
+            .f64_opt("youngs_modulus", p)
+            .and_then(|v| x.check("youngs_modulus", v, v > 0.0, "must be positive", p));
+        let nu = x.f64_in("poisson_ratio", -1.0, 0.5, p);
+        x.finish(p);
+        out.push(MaterialSpec {
+            name: k.name.clone(),
+            density,
+            youngs_modulus: y,
+            poisson_ratio: nu,
+            line: k.line,
+        });
+    }
+    if out.is_empty() {
+        p.node(n, "materials", "at least one material is needed");
+    }
+    out
+}
+
+fn read_contact(m: &mut Map, p: &mut Problems) -> ContactSpec {
+    let mut c = ContactSpec {
+        model: "linear".into(),
+        restitution: 1.0,
+        friction: 0.0,
+        kn: None,
+        kt: None,
+        kt_over_kn: 2.0 / 7.0,
+        tangential_damping: "from_kt".into(),
+        limit_force: false,
+    };
+    let Some(n) = m.get("contact") else {
+        p.node(m.node, "contact", "missing required key");
+        return c;
+    };
+    let Some(mut x) = Map::open(n, "contact", p) else {
+        return c;
+    };
+    c.model = x
+        .choice("model", &["linear", "hertz_mindlin"], true, p)
+        .unwrap_or("linear")
+        .to_string();
+    c.restitution = x.f64_in("restitution", 0.0, 1.0, p).unwrap_or(1.0);
+    c.friction = x
+        .f64_opt("friction", p)
+        .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p))
+        .unwrap_or(0.0);
+    c.kn = x
+        .f64_opt("kn", p)
+        .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p));
+    c.kt = x
+        .f64_opt("kt", p)
+        .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p));
+    if let Some(r) = x
+        .f64_opt("kt_over_kn", p)
+        .and_then(|v| x.check("kt_over_kn", v, v >= 0.0, "must be ≥ 0", p))
+    {
+        c.kt_over_kn = r;
+    }
+    c.tangential_damping = x
+        .choice(
+            "tangential_damping",
+            &["from_kt", "equal_normal", "none"],
+            false,
+            p,
+        )
+        .unwrap_or("from_kt")
+        .to_string();
+    c.limit_force = x.bool_opt("limit_force", p).unwrap_or(false);
+    if c.model == "linear" && c.kn.is_none() && !x.has("kn") {
+        p.node(n, "contact.kn", "the linear model needs `kn` (N/m)");
+    }
+    if c.model == "hertz_mindlin" {
+        for k in ["kn", "kt", "kt_over_kn"] {
+            if let Some(key) = x.key(k) {
+                p.at(
+                    key.line,
+                    key.col,
+                    &format!("contact.{k}"),
+                    "not used by hertz_mindlin (stiffness comes from the materials)",
+                );
+            }
+        }
+    }
+    x.finish(p);
+    c
+}
+
+fn material_ref(n: &Node, path: &str, names: &[&str], p: &mut Problems) -> Option<String> {
+    match n.as_str() {
+        Some(s) if names.contains(&s) => Some(s.to_string()),
+        Some(s) => {
+            let hint = yamlcheck::suggest(s, names)
+                .map(|c| format!("; did you mean `{c}`?"))
+                .unwrap_or_default();
+            p.node(
+                n,
+                path,
+                format!(
+                    "unknown material `{s}` (defined: {}){hint}",
+                    names.join(", ")
+                ),
+            );
+            None
+        }
+        None => {
+            p.node(
+                n,
+                path,
+                format!("expected a material name, found {}", n.kind()),
+            );
+            None
+        }
+    }
+}
+
+fn read_interactions(m: &mut Map, names: &[&str], p: &mut Problems) -> Vec<InteractionSpec> {
+    let mut out = vec![];
+    let Some(n) = m.get("interactions") else {
+        return out;
+    };
+    let Some(items) = n.as_seq() else {
+        p.node(
+            n,
+            "interactions",
+            format!("expected a list, found {}", n.kind()),
+        );
+        return out;
+    };
+    for (k, it) in items.iter().enumerate() {
+        let path = format!("interactions[{k}]");
+        let Some(mut x) = Map::open(it, &path, p) else {
+            continue;
+        };
+        let pair = match x.get("between").and_then(|b| b.as_seq()) {
+            Some(v) if v.len() == 2 => {
+                let a = material_ref(&v[0], &format!("{path}.between[0]"), names, p);
+                let b = material_ref(&v[1], &format!("{path}.between[1]"), names, p);
+                a.zip(b).map(|(a, b)| [a, b])
+            }
+            _ => {
+                p.node(
+                    it,
+                    &format!("{path}.between"),
+                    "expected a list of two material names",
+                );
+                None
+            }
+        };
+        let friction = x.f64_opt("friction", p);
+        let restitution = x.f64_in("restitution", 0.0, 1.0, p);
+        let kn = x.f64_opt("kn", p);
+        let kt = x.f64_opt("kt", p);
+        x.finish(p);
+        if let Some(between) = pair {
+            out.push(InteractionSpec {
+                between,
+                friction,
+                restitution,
+                kn,
+                kt,
+            });
+        }
+    }
+    out
+}
+
+fn read_particles(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<ParticleSpec> {
+    let mut out = vec![];
+    let Some(n) = m.get("particles") else {
+        return out;
+    };
+    let Some(items) = n.as_seq() else {
+        p.node(
+            n,
+            "particles",
+            format!("expected a list, found {}", n.kind()),
+        );
+        return out;
+    };
+    let mut ids: Vec<(u64, usize)> = vec![];
+    for (k, it) in items.iter().enumerate() {
+        let path = format!("particles[{k}]");
+        let Some(mut x) = Map::open(it, &path, p) else {
+            continue;
+        };
+        let id = x.u64_opt("id", p).unwrap_or(k as u64);
+        if let Some((_, line)) = ids.iter().find(|(i, _)| *i == id) {
+            p.node(
+                it,
+                &format!("{path}.id"),
+                format!("duplicate particle id {id} (first on line {line})"),
+            );
+        }
+        ids.push((id, it.line));
+        let position = x.vector("position", dim, true, p).map(|v| pad3(&v));
+        let velocity = x
+            .vector("velocity", dim, false, p)
+            .map(|v| pad3(&v))
+            .unwrap_or([0.0; 3]);
+        let omega = if dim == 2 {
+            x.f64_opt("omega", p)
+                .map(|w| [0.0, 0.0, w])
+                .unwrap_or([0.0; 3])
+        } else {
+            x.vector("omega", 3, false, p)
+                .map(|v| pad3(&v))
+                .unwrap_or([0.0; 3])
+        };
+        let radius = x.positive("radius", p);
+        let material = match x.get("material") {
+            Some(mn) => material_ref(mn, &format!("{path}.material"), names, p),
+            None if names.len() == 1 => Some(names[0].to_string()),
+            None => {
+                p.node(
+                    it,
+                    &format!("{path}.material"),
+                    "missing required key (several materials are defined)",
+                );
+                None
+            }
+        };
+        let tag = x.u64_opt("tag", p).unwrap_or(0) as u32;
+        x.finish(p);
+        if let (Some(position), Some(radius), Some(material)) = (position, radius, material) {
+            out.push(ParticleSpec {
+                id,
+                position,
+                velocity,
+                omega,
+                radius,
+                material,
+                tag,
+                line: it.line,
+                col: it.col,
+            });
+        }
+    }
+    out
+}
+
+fn read_region(n: &Node, path: &str, dim: usize, p: &mut Problems) -> Option<dem::packing::Region> {
+    let mut x = Map::open(n, path, p)?;
+    let kind = x.choice("type", &["box", "cylinder"], true, p);
+    let r = match kind {
+        Some("box") => {
+            let lo = x.vector("lo", dim, true, p);
+            let hi = x.vector("hi", dim, true, p);
+            lo.zip(hi).map(|(lo, hi)| dem::packing::Region::Box {
+                lo: pad3(&lo),
+                hi: pad3(&hi),
+            })
+        }
+        Some("cylinder") => {
+            let center = x.vector("center", dim, true, p);
+            let radius = x.positive("radius", p);
+            let axis = x
+                .choice("axis", &["x", "y", "z"], dim == 3, p)
+                .map(|a| match a {
+                    "x" => 0,
+                    "y" => 1,
+                    _ => 2,
+                });
+            let lo = x.f64_opt("lo", p).unwrap_or(f64::NEG_INFINITY);
+            let hi = x.f64_opt("hi", p).unwrap_or(f64::INFINITY);
+            let max_height = x.f64_opt("max_height", p).unwrap_or(f64::INFINITY);
+            if dim == 3 && (!lo.is_finite() || !hi.is_finite()) {
+                p.node(
+                    n,
+                    path,
+                    "a 3D cylinder region needs `lo` and `hi` along its axis",
+                );
+            }
+            center
+                .zip(radius)
+                .map(|(c, radius)| dem::packing::Region::Cylinder {
+                    center: pad3(&c),
+                    axis: axis.unwrap_or(0),
+                    radius,
+                    lo,
+                    hi,
+                    max_height,
+                })
+        }
+        _ => None,
+    };
+    x.finish(p);
+    r
+}
+
+fn read_size(n: &Node, path: &str, p: &mut Problems) -> Option<dem::packing::SizeDistribution> {
+    use dem::packing::SizeDistribution as S;
+    let mut x = Map::open(n, path, p)?;
+    let kind = x.choice(
+        "distribution",
+        &["mono", "truncated_lognormal", "uniform_by_volume"],
+        true,
+        p,
+    );
+    let s = match kind {
+        Some("mono") => x.positive("radius", p).map(|radius| S::Mono { radius }),
+        Some("truncated_lognormal") => {
+            let mean = x.positive("mean", p);
+            let som = x.positive("std_over_mean", p);
+            let ratio = x.f64_opt("max_over_min", p).unwrap_or(1.4);
+            mean.zip(som).map(|(mean, s)| S::kiln(mean, s, ratio))
+        }
+        Some("uniform_by_volume") => {
+            let a = x.positive("r_min", p);
+            let b = x.positive("r_max", p);
+            match a.zip(b) {
+                Some((a, b)) if b >= a => Some(S::UniformByVolume { r_min: a, r_max: b }),
+                Some(_) => {
+                    p.node(n, &format!("{path}.r_max"), "must be ≥ r_min");
+                    None
+                }
+                None => None,
+            }
+        }
+        _ => None,
+    };
+    x.finish(p);
+    s
+}
+
+fn read_packings(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<PackingSpec> {
+    let mut out = vec![];
+    let Some(n) = m.get("packing") else {
+        return out;
+    };
+    let items: Vec<&Node> = match n.as_seq() {
+        Some(v) => v.iter().collect(),
+        None => vec![n],
+    };
+    for (k, it) in items.into_iter().enumerate() {
+        let path = format!("packing[{k}]");
+        let Some(mut x) = Map::open(it, &path, p) else {
+            continue;
+        };
+        let count = x.u64("count", p).map(|c| c as usize);
+        let material = match x.get("material") {
+            Some(mn) => material_ref(mn, &format!("{path}.material"), names, p),
+            None if names.len() == 1 => Some(names[0].to_string()),
+            None => {
+                p.node(it, &format!("{path}.material"), "missing required key");
+                None
+            }
+        };
+        let seed = x.u64_opt("seed", p).unwrap_or(0);
+        let tag = x.u64_opt("tag", p).unwrap_or(0) as u32;
+        let first_id = x.u64_opt("first_id", p).unwrap_or(0);
+        let region = x
+            .get("region")
+            .and_then(|r| read_region(r, &format!("{path}.region"), dim, p));
+        if !x.has("region") {
+            p.node(it, &format!("{path}.region"), "missing required key");
+        }
+        let size = x
+            .get("size")
+            .and_then(|r| read_size(r, &format!("{path}.size"), p));
+        if !x.has("size") {
+            p.node(it, &format!("{path}.size"), "missing required key");
+        }
+        x.finish(p);
+        if let (Some(count), Some(material), Some(region), Some(size)) =
+            (count, material, region, size)
+        {
+            out.push(PackingSpec {
+                count,
+                material,
+                seed,
+                region,
+                size,
+                tag,
+                first_id,
+            });
+        }
+    }
+    out
+}
+
+fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<WallSpec> {
+    let mut out = vec![];
+    let Some(n) = m.get("walls") else { return out };
+    let Some(items) = n.as_seq() else {
+        p.node(n, "walls", format!("expected a list, found {}", n.kind()));
+        return out;
+    };
+    for (k, it) in items.iter().enumerate() {
+        let path = format!("walls[{k}]");
+        let Some(mut x) = Map::open(it, &path, p) else {
+            continue;
+        };
+        let kind = x.choice("type", &["plane", "cylinder"], true, p);
+        let point = x.vector("point", dim, kind.is_some(), p).map(|v| pad3(&v));
+        let shape = match kind {
+            Some("plane") => {
+                let normal = x.vector("normal", dim, true, p).map(|v| pad3(&v));
+                if let Some(nv) = &normal {
+                    if nv.iter().all(|c| *c == 0.0) {
+                        p.node(it, &format!("{path}.normal"), "must not be zero");
+                    }
+                }
+                point
+                    .zip(normal)
+                    .map(|(point, normal)| WallKind::Plane { point, normal })
+            }
+            Some("cylinder") => {
+                // the axis is needed in 3D; in 2D the cylinder is the circle about `point`
+                let axis = x
+                    .vector("axis", 3, dim == 3, p)
+                    .unwrap_or(vec![0.0, 0.0, 1.0]);
+                let radius = x.positive("radius", p);
+                point.zip(radius).map(|(point, radius)| WallKind::Cylinder {
+                    point,
+                    axis: pad3(&axis),
+                    radius,
+                })
+            }
+            _ => None,
+        };
+        let friction = x
+            .f64_opt("friction", p)
+            .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p));
+        let restitution = x.f64_in("restitution", 0.0, 1.0, p);
+        let kn = x.f64_opt("kn", p);
+        let kt = x.f64_opt("kt", p);
+        let material = x
+            .get("material")
+            .and_then(|mn| material_ref(mn, &format!("{path}.material"), names, p));
+        let angular_velocity = x.f64_opt("angular_velocity", p).unwrap_or(0.0);
+        let default_axis = match &shape {
+            Some(WallKind::Cylinder { axis, .. }) if dim == 3 => *axis,
+            _ => [0.0, 0.0, 1.0],
+        };
+        let rotation_axis = x
+            .vector("rotation_axis", 3, false, p)
+            .map(|v| pad3(&v))
+            .unwrap_or(default_axis);
+        let velocity = x
+            .vector("velocity", dim, false, p)
+            .map(|v| pad3(&v))
+            .unwrap_or([0.0; 3]);
+        x.finish(p);
+        if let Some(kind) = shape {
+            out.push(WallSpec {
+                kind,
+                friction,
+                restitution,
+                kn,
+                kt,
+                material,
+                angular_velocity,
+                rotation_axis,
+                velocity,
+                line: it.line,
+            });
+        }
+    }
+    out
+}

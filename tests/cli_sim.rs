@@ -1,0 +1,250 @@
+//! `repro sim` through the real binary: the scenario files of
+//! experiments/scenarios run and write their outputs, bad scenarios are
+//! refused with every problem named by file, line, column and key, and the
+//! output bytes do not depend on the thread count.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repro() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_repro"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("repro-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn sim(scenario: &Path, out: &Path, threads: usize) -> std::process::Output {
+    repro()
+        .arg("sim")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .arg("--threads")
+        .arg(threads.to_string())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn every_example_scenario_runs() {
+    let dir = root().join("experiments/scenarios");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_none_or(|x| x != "yaml") {
+            continue;
+        }
+        n += 1;
+        let out = tmp(path.file_stem().unwrap().to_str().unwrap());
+        let o = sim(&path, &out, 2);
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            path.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(out.join("frames.parquet").is_file());
+        let run: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        for key in ["steps", "dt", "wall_seconds", "particle_steps_per_second"] {
+            assert!(
+                run[key].is_number(),
+                "{}: run.json lacks {key}",
+                path.display()
+            );
+        }
+        assert!(run["steps"].as_u64().unwrap() > 0);
+        // no temporary files left behind
+        for f in std::fs::read_dir(&out).unwrap() {
+            let name = f.unwrap().file_name().into_string().unwrap();
+            assert!(!name.ends_with(".tmp"), "{name}");
+        }
+    }
+    assert!(n >= 5, "expected the scenario examples, found {n}");
+}
+
+#[test]
+fn issue_scenario_writes_the_frame_columns() {
+    let out = tmp("hertz-columns");
+    let o = sim(
+        &root().join("experiments/scenarios/hertz_binary_collision.yaml"),
+        &out,
+        1,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = std::fs::File::open(out.join("frames.parquet")).unwrap();
+    let reader = parquet::file::reader::SerializedFileReader::new(f).unwrap();
+    use parquet::file::reader::FileReader;
+    let meta = reader.metadata();
+    let schema = meta.file_metadata().schema_descr();
+    let names: Vec<String> = (0..schema.num_columns())
+        .map(|k| schema.column(k).name().to_string())
+        .collect();
+    assert_eq!(
+        &names[..12],
+        &[
+            "time", "id", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "radius"
+        ]
+    );
+    // 1001 frames × 2 particles
+    assert_eq!(meta.file_metadata().num_rows(), 2002);
+}
+
+#[test]
+fn output_bytes_do_not_depend_on_threads() {
+    let sc = root().join("experiments/scenarios/settling_box_3000.yaml");
+    let mut digests = vec![];
+    for t in [1, 2, 4] {
+        let out = tmp(&format!("threads{t}"));
+        let o = sim(&sc, &out, t);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let frames = std::fs::read(out.join("frames.parquet")).unwrap();
+        let contacts = std::fs::read(out.join("contacts.parquet")).unwrap();
+        digests.push((frames, contacts));
+    }
+    assert!(digests[0] == digests[1], "1 vs 2 threads differ");
+    assert!(digests[0] == digests[2], "1 vs 4 threads differ");
+}
+
+fn bad(name: &str, text: &str) -> (i32, String) {
+    let dir = tmp(name);
+    let file = dir.join(format!("{name}.yaml"));
+    std::fs::write(&file, text).unwrap();
+    let o = sim(&file, &dir.join("out"), 1);
+    assert!(
+        !dir.join("out/frames.parquet").exists(),
+        "nothing may be published for a bad scenario"
+    );
+    (
+        o.status.code().unwrap(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+const GOOD: &str = "dimension: 3
+duration: 1.0e-4
+dt: 2.0e-8
+gravity: [0.0, 0.0, 0.0]
+materials:
+  steel: {density: 7850.0, youngs_modulus: 2.1e11, poisson_ratio: 0.3}
+contact: {model: hertz_mindlin, restitution: 1.0, friction: 0.0}
+particles:
+  - {id: 0, position: [-0.0051, 0.0, 0.0], velocity: [1.5, 0.0, 0.0], radius: 0.005, material: steel}
+  - {id: 1, position: [0.0051, 0.0, 0.0], velocity: [-1.5, 0.0, 0.0], radius: 0.005, material: steel}
+walls: []
+output: {frames_every: 1.0e-7}
+";
+
+#[test]
+fn unknown_key_is_named_with_a_suggestion() {
+    let (code, err) = bad("unknown", &GOOD.replace("gravity:", "gravty:"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("unknown.yaml:4:1: `gravty`: unknown key; did you mean `gravity`?"),
+        "{err}"
+    );
+}
+
+#[test]
+fn negative_radius_is_named() {
+    let (code, err) = bad(
+        "negradius",
+        &GOOD.replace(
+            "radius: 0.005, material: steel}\n  - {id: 1",
+            "radius: -0.005, material: steel}\n  - {id: 1",
+        ),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("negradius.yaml:9:")
+            && err.contains("`particles[0].radius`: must be positive (got -0.005)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn unknown_material_is_named() {
+    let (code, err) = bad(
+        "material",
+        &GOOD.replace(
+            "radius: 0.005, material: steel}\n  - {id: 1",
+            "radius: 0.005, material: stel}\n  - {id: 1",
+        ),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("material.yaml:9:")
+            && err.contains("`particles[0].material`: unknown material `stel`")
+            && err.contains("did you mean `steel`?"),
+        "{err}"
+    );
+}
+
+#[test]
+fn time_step_above_the_limit_is_refused_with_the_limit() {
+    let (code, err) = bad("dt", &GOOD.replace("dt: 2.0e-8", "dt: 1.0e-3"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(
+            "dt.yaml:3:5: `dt`: time step 1.0000e-3 s is above the stability limit 5.2910e-6 s"
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn overlapping_particles_are_refused() {
+    let (code, err) = bad(
+        "overlap",
+        &GOOD.replace("[0.0051, 0.0, 0.0]", "[0.0047, 0.0, 0.0]"),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("overlap.yaml:10:")
+            && err.contains("particles 0 (line 9) and 1 overlap by 2.000e-4 m"),
+        "{err}"
+    );
+}
+
+#[test]
+fn every_problem_is_listed_at_once() {
+    let text = GOOD
+        .replace("gravity:", "gravty:")
+        .replace("restitution: 1.0", "restitution: 1.5")
+        .replace(
+            "radius: 0.005, material: steel}\n  - {id: 1",
+            "radius: -0.005, material: stel}\n  - {id: 1",
+        );
+    let (code, err) = bad("many", &text);
+    assert_eq!(code, 2, "{err}");
+    for needle in [
+        "`gravty`: unknown key",
+        "`contact.restitution`: must be in [0, 1]",
+        "`particles[0].radius`: must be positive",
+        "unknown material `stel`",
+    ] {
+        assert!(err.contains(needle), "missing {needle:?} in\n{err}");
+    }
+    assert!(err.contains("4 problem(s)"), "{err}");
+}
+
+#[test]
+fn yaml_syntax_error_has_a_position() {
+    let (code, err) = bad(
+        "syntax",
+        &GOOD.replace("gravity: [0.0, 0.0, 0.0]", "gravity: [0.0, 0.0, 0.0"),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("syntax.yaml:") && err.contains("YAML syntax error"),
+        "{err}"
+    );
+}
