@@ -27,7 +27,11 @@ fn contacts(n: usize) -> Vec<ContactInput<Dim3>> {
 fn kernel(c: &mut Criterion) {
     let cs = contacts(4096);
     let lin = PairParams::linear(1e3, 290.0, 0.71, 0.5, TangentialDamping::FromKt);
-    let m = Material { density: 2500.0, youngs_modulus: 5e8, poisson_ratio: 0.3 };
+    let m = Material {
+        density: 2500.0,
+        youngs_modulus: 5e8,
+        poisson_ratio: 0.3,
+    };
     let hz = PairParams::hertz(&m, &m, 0.71, 0.5);
     let mut hist = vec![Vector3::zeros(); cs.len()];
     c.bench_function("contact_kernel/linear/4096", |b| {
@@ -51,8 +55,13 @@ fn kernel(c: &mut Criterion) {
 }
 
 fn drum_step(c: &mut Criterion) {
-    let drum = dem::reference::ReferenceDrum { particles: 2000, ..Default::default() };
-    let mut w = drum.prepared(dem::reference::DrumModel::Hooke, 1, 3000, 2000).expect("drum");
+    let drum = dem::reference::ReferenceDrum {
+        particles: 2000,
+        ..Default::default()
+    };
+    let mut w = drum
+        .prepared(dem::reference::DrumModel::Hooke, 1, 3000, 2000)
+        .expect("drum");
     w.set_record_contacts(false);
     c.bench_function("drum_step/hooke/2000", |b| b.iter(|| w.step().unwrap()));
 }

@@ -8,6 +8,9 @@
 //! packings and settling ([`packing`]). The engine knows nothing about files,
 //! YAML, Parquet or the pipeline: output leaves through [`sink::Sink`].
 
+/// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
+pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+
 pub mod contact;
 pub mod error;
 pub mod math;

@@ -238,6 +238,11 @@ pub struct World<D: Dim> {
     /// of `wall_slots[..].flags & 1`, so that the many non-touching checks do
     /// not pull the wide slots through the cache.
     pub(crate) wall_touch: Vec<u8>,
+    /// Per wall, the particles (sorted) within `skin` of it at the last list
+    /// build: only they can touch it before the next build, since nothing
+    /// moves more than skin/2 in between (analytic walls do not move; a wall
+    /// with moving geometry must force a rebuild when it has moved skin/2).
+    pub(crate) wall_cand: Vec<Vec<u32>>,
     pub(crate) nl: VerletList,
     pub(crate) walls: Vec<Box<dyn Wall<D>>>,
     pub(crate) wall_species: Vec<u32>,
@@ -296,6 +301,7 @@ impl<D: Dim> World<D> {
             plan: BlockPlan::default(),
             wall_slots: vec![],
             wall_touch: vec![],
+            wall_cand: vec![],
             nl: VerletList::default(),
             walls: vec![],
             wall_species: vec![],
@@ -658,6 +664,7 @@ impl<D: Dim> World<D> {
         self.pflags = flags;
         self.nl = nl;
         self.x_ref.clone_from(&self.x);
+        self.wall_candidates();
         self.rebuilds += 1;
         self.need_rebuild = false;
     }
@@ -670,6 +677,34 @@ impl<D: Dim> World<D> {
             self.compute_forces()?;
         }
         Ok(())
+    }
+
+    /// Rebuild the per-wall candidate lists and drop stale wall state of
+    /// particles that are now too far to touch.
+    fn wall_candidates(&mut self) {
+        let nw = self.walls.len();
+        let margin = self.skin.max(1e-12);
+        let r_plus: Vec<f64> = self.r.iter().map(|r| r + margin).collect();
+        let mut hits = Vec::new();
+        self.wall_cand = self
+            .walls
+            .iter()
+            .map(|w| {
+                hits.clear();
+                w.probe_batch(&self.x, &r_plus, &mut hits);
+                hits.iter().map(|&(k, _)| k).collect()
+            })
+            .collect();
+        for k in 0..self.len() {
+            for wi in 0..nw {
+                let s = k * nw + wi;
+                if self.wall_touch[s] != 0 && self.wall_cand[wi].binary_search(&(k as u32)).is_err()
+                {
+                    self.wall_touch[s] = 0;
+                    self.wall_slots[s] = WallSlot::default();
+                }
+            }
+        }
     }
 
     /// Advance one time step.
@@ -1072,23 +1107,22 @@ impl<D: Dim> World<D> {
                 let mut bad = None;
                 let p0 = c * CHUNK;
                 let len = fc.len();
-                let mut hits = Vec::new();
                 // walls outer, particles inner: each particle still adds its wall
                 // forces in wall order, so the sums do not depend on the loop order
                 for (wi, wall) in this.walls.iter().enumerate() {
-                    hits.clear();
-                    wall.probe_batch(&x[p0..p0 + len], &r[p0..p0 + len], &mut hits);
-                    let mut next = 0usize;
-                    for &(o, pr) in &hits {
-                        let o = o as usize;
-                        for q in next..o {
-                            if tw[q * nw + wi] != 0 {
-                                tw[q * nw + wi] = 0;
-                                wc[q * nw + wi] = WallSlot::default();
+                    let cand = &this.wall_cand[wi];
+                    let lo = cand.partition_point(|&k| (k as usize) < p0);
+                    let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
+                    for &k in &cand[lo..hi] {
+                        let p = k as usize;
+                        let o = p - p0;
+                        let Some(pr) = wall.probe(x[p], r[p]) else {
+                            if tw[o * nw + wi] != 0 {
+                                tw[o * nw + wi] = 0;
+                                wc[o * nw + wi] = WallSlot::default();
                             }
-                        }
-                        next = o + 1;
-                        let p = p0 + o;
+                            continue;
+                        };
                         let slot = &mut wc[o * nw + wi];
                         if pr.delta > this.cfg.max_overlap_fraction * r[p] && bad.is_none() {
                             bad = Some((p, pr.delta / r[p]));
@@ -1118,12 +1152,6 @@ impl<D: Dim> World<D> {
                         slot.force = out.force;
                         slot.flags = 1 | ((out.sliding as u8) << 1);
                         tw[o * nw + wi] = 1;
-                    }
-                    for q in next..len {
-                        if tw[q * nw + wi] != 0 {
-                            tw[q * nw + wi] = 0;
-                            wc[q * nw + wi] = WallSlot::default();
-                        }
                     }
                 }
                 bad

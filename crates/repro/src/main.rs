@@ -1,11 +1,13 @@
 //! The `repro` command line. Thin: parsing arguments and wiring crates.
 
 mod bench;
+mod pipe;
 mod progress;
 mod sim;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(
@@ -20,6 +22,74 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run the pipeline (cached, incremental). Last line: ran=N cached=N failed=N.
+    Run {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        /// Thread budget shared by concurrent tasks and the threads inside them.
+        #[arg(short = 'j', long)]
+        jobs: Option<usize>,
+        /// Only tasks whose id matches (substring, `*` wildcards) and what they need.
+        #[arg(long)]
+        only: Option<String>,
+        /// Keep running everything that does not depend on a failed task.
+        #[arg(long)]
+        keep_going: bool,
+        /// Re-run tasks even when cached.
+        #[arg(long)]
+        force: bool,
+        /// Print what would run and why, run nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// State of every task: fresh, stale, missing or failed, with the reason.
+    Status {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        #[arg(long, default_value = "text")]
+        format: String,
+    },
+    /// The key inputs of a task and, when stale, what changed.
+    Explain {
+        task: String,
+        #[arg(long, default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+    },
+    /// Lineage of a published result file.
+    Why { file: PathBuf },
+    /// The task DAG as Graphviz dot or Mermaid.
+    Dag {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        #[arg(long, default_value = "dot")]
+        format: String,
+    },
+    /// JSON Schema of the experiment file format.
+    Schema,
+    /// Re-hash every stored object; --rerun N re-executes N cached tasks and flags nondeterminism.
+    Verify {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        rerun: usize,
+    },
+    /// Delete stored objects and records no profile's current tasks use.
+    Gc {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+    },
     /// Run one simulation from a scenario file; writes DIR/frames.parquet,
     /// DIR/contacts.parquet (when contacts are requested) and DIR/run.json.
     Sim {
@@ -38,9 +108,46 @@ enum Cmd {
 }
 
 fn main() {
+    // `repro status | head` must end quietly, as any Unix filter does
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let r: Result<i32> = match cli.cmd {
         Cmd::Bench { what } => bench::run(what),
+        Cmd::Run {
+            pipeline,
+            profile,
+            jobs,
+            only,
+            keep_going,
+            force,
+            dry_run,
+        } => pipe::run(&pipeline, profile, jobs, only, keep_going, force, dry_run),
+        Cmd::Status {
+            pipeline,
+            profile,
+            format,
+        } => pipe::status(&pipeline, profile, format == "json"),
+        Cmd::Explain {
+            task,
+            pipeline,
+            profile,
+        } => pipe::explain(&pipeline, profile, &task),
+        Cmd::Why { file } => pipe::why(&file),
+        Cmd::Dag {
+            pipeline,
+            profile,
+            format,
+        } => pipe::dag(&pipeline, profile, &format),
+        Cmd::Schema => pipe::schema(),
+        Cmd::Verify {
+            pipeline,
+            profile,
+            rerun,
+        } => pipe::verify(&pipeline, profile, rerun),
+        Cmd::Gc { pipeline, profile } => pipe::gc(&pipeline, profile),
         Cmd::Sim {
             scenario,
             out,

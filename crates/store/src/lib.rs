@@ -3,12 +3,18 @@
 //! streaming writers, and content hashing. It knows no physics: rows arrive
 //! as plain numbers.
 
+/// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
+pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+
 pub mod frames;
 pub mod hash;
+pub mod read;
+pub mod results;
 pub mod table;
 
 pub use frames::{ContactRow, ParticleRow, SimWriter, contacts_schema, frames_schema};
 pub use hash::{hash_bytes, hash_file};
+pub use read::{ColumnData, Table, read_table};
 pub use table::{
     Cell, ColType, Column, SCHEMA_VERSION, StoreError, TableSchema, TableWriter, col, write_atomic,
 };

@@ -1,0 +1,10 @@
+//! `analysis` — pure functions on particle data (no engine, no pipeline):
+//! curve fits through argmin, diffusion coefficients from displacements.
+
+/// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
+pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+
+pub mod diffusion;
+pub mod fit;
+
+pub use fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit};

@@ -1,0 +1,550 @@
+//! Status of every task, and execution behind the [`Executor`] trait (the
+//! local executor here; a Slurm executor would submit the same tasks with
+//! `sbatch --dependency` against a shared store and run them with
+//! `repro run --only <id>` on the nodes).
+
+use crate::cache::{Cache, KeyParts, hostname};
+use crate::plan::{Plan, Task};
+use crate::stage::{Input, StageContext};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// Where a task stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum State {
+    Fresh,
+    Stale,
+    Missing,
+    Failed,
+}
+
+impl State {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            State::Fresh => "fresh",
+            State::Stale => "stale",
+            State::Missing => "missing",
+            State::Failed => "failed",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct TaskStatus {
+    pub id: String,
+    pub stage: String,
+    pub state: State,
+    pub reason: String,
+    /// Current key, when all inputs are known.
+    pub key: Option<String>,
+    pub parts: Option<KeyParts>,
+}
+
+/// Output hashes of a task's dependencies, or the first dependency whose
+/// outputs are not known yet.
+fn input_hashes(
+    task: &Task,
+    outputs: &[Option<BTreeMap<String, String>>],
+    plan: &Plan,
+) -> Result<(BTreeMap<String, String>, Vec<Input>), String> {
+    let mut keys = BTreeMap::new();
+    let mut inputs = vec![];
+    for &d in &task.deps {
+        let dt = &plan.tasks[d];
+        let Some(outs) = &outputs[d] else {
+            return Err(dt.id.clone());
+        };
+        for (name, h) in outs {
+            keys.insert(format!("{}:{name}", dt.id), h.clone());
+            inputs.push(Input {
+                task: dt.id.clone(),
+                name: name.clone(),
+                path: PathBuf::new(),
+                params: dt.params.clone(),
+            });
+        }
+    }
+    Ok((keys, inputs))
+}
+
+fn outputs_of(record: &Value) -> BTreeMap<String, String> {
+    record["outputs"]
+        .as_object()
+        .map(|o| {
+            o.iter()
+                .map(|(k, v)| (k.clone(), v.as_str().unwrap_or("").to_string()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The state of every task, with the reason for each one that is not fresh.
+pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
+    let mut outputs: Vec<Option<BTreeMap<String, String>>> = vec![None; plan.tasks.len()];
+    let mut out = vec![];
+    for (k, t) in plan.tasks.iter().enumerate() {
+        let last = cache.last(&t.id);
+        let (state, reason, key, parts) = match input_hashes(t, &outputs, plan) {
+            Err(up) => {
+                let st = if last.is_some() {
+                    State::Stale
+                } else {
+                    State::Missing
+                };
+                (st, format!("upstream {up} is not fresh"), None, None)
+            }
+            Ok((ins, _)) => {
+                let parts = KeyParts::of(t, ins);
+                let key = parts.key();
+                if let Some(rec) = cache.record(&key) {
+                    outputs[k] = Some(outputs_of(&rec));
+                    (State::Fresh, String::new(), Some(key), Some(parts))
+                } else if cache.failed_path(&key).is_file() {
+                    let log = std::fs::read_to_string(cache.failed_path(&key)).unwrap_or_default();
+                    (
+                        State::Failed,
+                        log.lines().next().unwrap_or("failed").to_string(),
+                        Some(key),
+                        Some(parts),
+                    )
+                } else if let Some(old) =
+                    last.as_ref().and_then(|l| KeyParts::from_json(&l["parts"]))
+                {
+                    let d = parts.diff(&old);
+                    let reason = if d.is_empty() {
+                        "outputs missing from the store".to_string()
+                    } else {
+                        d.join("; ")
+                    };
+                    (State::Stale, reason, Some(key), Some(parts))
+                } else {
+                    (
+                        State::Missing,
+                        "never run".to_string(),
+                        Some(key),
+                        Some(parts),
+                    )
+                }
+            }
+        };
+        out.push(TaskStatus {
+            id: t.id.clone(),
+            stage: t.stage_name.to_string(),
+            state,
+            reason,
+            key,
+            parts,
+        });
+    }
+    out
+}
+
+/// What happened to one task in a run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    Ran,
+    Cached,
+    Failed(String),
+    Skipped(String),
+}
+
+/// Receives progress of a run (the CLI draws bars or plain log lines).
+pub trait Observer: Sync {
+    fn started(&self, _id: &str, _threads: usize) {}
+    fn progress(&self, _id: &str, _fraction: f64) {}
+    fn finished(&self, _id: &str, _outcome: &Outcome) {}
+}
+
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Thread budget shared by concurrent tasks and the threads inside them.
+    pub jobs: usize,
+    /// Only tasks whose id contains this (`*` matches anything), plus what they need.
+    pub only: Option<String>,
+    pub keep_going: bool,
+    pub force: bool,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct RunSummary {
+    pub ran: usize,
+    pub cached: usize,
+    pub failed: usize,
+    pub skipped: usize,
+    /// (task id, error, log path) of each failure.
+    pub failures: Vec<(String, String, PathBuf)>,
+    pub published: Vec<PathBuf>,
+}
+
+/// Runs a plan against a store.
+pub trait Executor {
+    fn execute(
+        &self,
+        plan: &Plan,
+        cache: &Cache,
+        root: &Path,
+        opts: &RunOptions,
+        obs: &dyn Observer,
+    ) -> RunSummary;
+}
+
+/// Matches `pattern` (substring, `*` wildcards) against a task id.
+pub fn matches(pattern: &str, id: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    if parts.len() == 1 {
+        return id.contains(pattern);
+    }
+    let mut pos = 0;
+    for (k, p) in parts.iter().enumerate() {
+        if p.is_empty() {
+            continue;
+        }
+        match id[pos..].find(p) {
+            Some(i) if k > 0 || i == 0 || !pattern.starts_with(p) => pos += i + p.len(),
+            _ => return false,
+        }
+    }
+    true
+}
+
+/// The tasks selected by `--only` and everything upstream of them.
+pub fn selection(plan: &Plan, only: Option<&str>) -> Vec<bool> {
+    let n = plan.tasks.len();
+    let Some(pat) = only else {
+        return vec![true; n];
+    };
+    let mut sel = vec![false; n];
+    for k in (0..n).rev() {
+        if matches(pat, &plan.tasks[k].id) || sel[k] {
+            sel[k] = true;
+            for &d in &plan.tasks[k].deps {
+                sel[d] = true;
+            }
+        }
+    }
+    // deps point backwards, so one reverse sweep is not enough for chains
+    loop {
+        let mut changed = false;
+        for k in 0..n {
+            if sel[k] {
+                for &d in &plan.tasks[k].deps {
+                    if !sel[d] {
+                        sel[d] = true;
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    sel
+}
+
+fn now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+fn git_commit(root: &Path) -> Option<String> {
+    let o = std::process::Command::new("git")
+        .arg("-C")
+        .arg(root)
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()?;
+    o.status
+        .success()
+        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+/// Runs tasks on this machine, several at a time within the thread budget.
+pub struct LocalExecutor;
+
+enum Slot {
+    Waiting,
+    Running,
+    Done(BTreeMap<String, String>),
+    Failed,
+}
+
+impl LocalExecutor {
+    #[allow(clippy::too_many_arguments)]
+    fn run_one(
+        task: &Task,
+        parts: &KeyParts,
+        key: &str,
+        inputs: &[Input],
+        cache: &Cache,
+        root: &Path,
+        threads: usize,
+        obs: &dyn Observer,
+        commit: &Option<String>,
+    ) -> Result<(BTreeMap<String, String>, Vec<PathBuf>), String> {
+        let tmp = cache
+            .dir
+            .join("tmp")
+            .join(format!("{key}.{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
+        let inputs: Vec<Input> = inputs
+            .iter()
+            .map(|i| {
+                let mut i = i.clone();
+                i.path = cache.object_path(&parts.inputs[&format!("{}:{}", i.task, i.name)]);
+                i
+            })
+            .collect();
+        let started = now();
+        let t0 = Instant::now();
+        let progress = |f: f64| obs.progress(&task.id, f);
+        let ctx = StageContext {
+            task_id: &task.id,
+            params: &task.params,
+            seed: task.seed,
+            inputs: &inputs,
+            out_dir: &tmp,
+            threads,
+            progress: &progress,
+        };
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task.stage.run(&ctx)));
+        let wall = t0.elapsed().as_secs_f64();
+        match r {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                return Err(e.to_string());
+            }
+            Err(p) => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                let msg = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "panic".into());
+                return Err(format!("stage panicked: {msg}"));
+            }
+        }
+        let outputs = cache.ingest(&tmp).map_err(|e| e.to_string())?;
+        let _ = std::fs::remove_dir_all(&tmp);
+        let record = json!({
+            "id": task.id,
+            "stage": task.stage_name,
+            "key": key,
+            "parts": parts.to_json(),
+            "outputs": outputs,
+            "provenance": {
+                "started_unix": started,
+                "finished_unix": now(),
+                "wall_seconds": wall,
+                "threads": threads,
+                "host": hostname(),
+                "git_commit": commit,
+                "tool_version": env!("CARGO_PKG_VERSION"),
+            },
+        });
+        cache
+            .commit(key, &task.id, &record)
+            .map_err(|e| e.to_string())?;
+        // publish
+        let mut published = vec![];
+        for name in task.stage.published() {
+            if let Some(h) = outputs.get(*name) {
+                let dest = root.join("results").join(&task.experiment).join(name);
+                let bytes = std::fs::read(cache.object_path(h)).map_err(|e| e.to_string())?;
+                store::write_atomic(&dest, &bytes).map_err(|e| e.to_string())?;
+                let prov = json!({
+                    "file": name,
+                    "task": task.id,
+                    "content_hash": h,
+                    "parameters": parts.params,
+                    "seed": parts.seed,
+                    "code_fingerprint": parts.code,
+                    "inputs": parts.inputs,
+                    "provenance": record["provenance"],
+                });
+                let pdest = root
+                    .join("results")
+                    .join(&task.experiment)
+                    .join(format!("{name}.provenance.json"));
+                store::write_atomic(
+                    &pdest,
+                    serde_json::to_string_pretty(&prov).unwrap().as_bytes(),
+                )
+                .map_err(|e| e.to_string())?;
+                published.push(dest);
+            }
+        }
+        Ok((outputs, published))
+    }
+}
+
+impl Executor for LocalExecutor {
+    fn execute(
+        &self,
+        plan: &Plan,
+        cache: &Cache,
+        root: &Path,
+        opts: &RunOptions,
+        obs: &dyn Observer,
+    ) -> RunSummary {
+        let n = plan.tasks.len();
+        let jobs = opts.jobs.max(1);
+        let sel = selection(plan, opts.only.as_deref());
+        let commit = git_commit(root);
+        struct Shared {
+            slots: Vec<Slot>,
+            running: usize,
+            stop: bool,
+            summary: RunSummary,
+        }
+        let shared = Mutex::new(Shared {
+            slots: (0..n).map(|_| Slot::Waiting).collect(),
+            running: 0,
+            stop: false,
+            summary: RunSummary::default(),
+        });
+        let cv = std::sync::Condvar::new();
+        std::thread::scope(|s| {
+            for _ in 0..jobs {
+                s.spawn(|| {
+                    loop {
+                        // pick the first ready task (plan order = dependency order)
+                        let mut g = shared.lock().unwrap();
+                        let picked = loop {
+                            if g.stop && g.running == 0 {
+                                break None;
+                            }
+                            let mut any_waiting = false;
+                            let mut found = None;
+                            for k in 0..n {
+                                if !sel[k] || !matches!(g.slots[k], Slot::Waiting) {
+                                    continue;
+                                }
+                                any_waiting = true;
+                                let t = &plan.tasks[k];
+                                if t.deps.iter().any(|&d| matches!(g.slots[d], Slot::Failed)) {
+                                    g.slots[k] = Slot::Failed;
+                                    g.summary.skipped += 1;
+                                    obs.finished(
+                                        &t.id,
+                                        &Outcome::Skipped("an upstream task failed".into()),
+                                    );
+                                    cv.notify_all();
+                                    found = Some(None);
+                                    break;
+                                }
+                                if t.deps.iter().all(|&d| matches!(g.slots[d], Slot::Done(_)))
+                                    && !g.stop
+                                {
+                                    found = Some(Some(k));
+                                    break;
+                                }
+                            }
+                            match found {
+                                Some(Some(k)) => break Some(k),
+                                Some(None) => continue,
+                                None => {}
+                            }
+                            if !any_waiting || g.stop {
+                                if g.running == 0 || !any_waiting {
+                                    break None;
+                                }
+                            }
+                            g = cv.wait(g).unwrap();
+                        };
+                        let Some(k) = picked else {
+                            cv.notify_all();
+                            return;
+                        };
+                        let t = &plan.tasks[k];
+                        let outs: Vec<Option<BTreeMap<String, String>>> = g
+                            .slots
+                            .iter()
+                            .map(|s| {
+                                if let Slot::Done(o) = s {
+                                    Some(o.clone())
+                                } else {
+                                    None
+                                }
+                            })
+                            .collect();
+                        let (ins, inputs) = input_hashes(t, &outs, plan).expect("deps done");
+                        let parts = KeyParts::of(t, ins);
+                        let key = parts.key();
+                        if !opts.force {
+                            if let Some(rec) = cache.record(&key) {
+                                g.slots[k] = Slot::Done(outputs_of(&rec));
+                                g.summary.cached += 1;
+                                obs.finished(&t.id, &Outcome::Cached);
+                                cv.notify_all();
+                                continue;
+                            }
+                        }
+                        g.slots[k] = Slot::Running;
+                        g.running += 1;
+                        // share the budget between what runs now and what is ready
+                        let ready = (0..n)
+                            .filter(|&q| {
+                                sel[q]
+                                    && matches!(g.slots[q], Slot::Waiting)
+                                    && plan.tasks[q]
+                                        .deps
+                                        .iter()
+                                        .all(|&d| matches!(g.slots[d], Slot::Done(_)))
+                            })
+                            .count();
+                        let threads = (jobs / (g.running + ready).clamp(1, jobs)).max(1);
+                        drop(g);
+                        obs.started(&t.id, threads);
+                        let r = Self::run_one(
+                            t, &parts, &key, &inputs, cache, root, threads, obs, &commit,
+                        );
+                        let mut g = shared.lock().unwrap();
+                        g.running -= 1;
+                        match r {
+                            Ok((o, published)) => {
+                                g.slots[k] = Slot::Done(o);
+                                g.summary.ran += 1;
+                                g.summary.published.extend(published);
+                                obs.finished(&t.id, &Outcome::Ran);
+                            }
+                            Err(e) => {
+                                let log = cache.failed_path(&key);
+                                let _ = std::fs::write(&log, format!("{e}\n"));
+                                g.slots[k] = Slot::Failed;
+                                g.summary.failed += 1;
+                                g.summary.failures.push((t.id.clone(), e.clone(), log));
+                                if !opts.keep_going {
+                                    g.stop = true;
+                                }
+                                obs.finished(&t.id, &Outcome::Failed(e));
+                            }
+                        }
+                        cv.notify_all();
+                    }
+                });
+            }
+        });
+        let mut g = shared.into_inner().unwrap();
+        // tasks never started because the run stopped early
+        let unstarted = g
+            .slots
+            .iter()
+            .enumerate()
+            .filter(|(k, s)| sel[*k] && matches!(s, Slot::Waiting))
+            .count();
+        g.summary.skipped += unstarted;
+        g.summary.failures.sort();
+        g.summary
+    }
+}

@@ -1,0 +1,18 @@
+//! `pipeline` — declarative experiments → task DAG → content-addressed cache
+//! → executors. It knows no physics: studies plug in through [`stage::Study`]
+//! and [`stage::Stage`].
+
+pub mod cache;
+pub mod exec;
+pub mod plan;
+pub mod spec;
+pub mod stage;
+
+pub use cache::{Cache, KeyParts, Lock};
+pub use exec::{
+    Executor, LocalExecutor, NoObserver, Observer, Outcome, RunOptions, RunSummary, State,
+    TaskStatus, status,
+};
+pub use plan::{Plan, Task, plan};
+pub use spec::{PipelineSpec, SpecError, load};
+pub use stage::{Input, Param, Params, ParamsExt, Scope, Stage, StageContext, StageError, Study};

@@ -1,0 +1,555 @@
+//! `pipeline.yaml` and the experiment files it names, checked as a whole:
+//! every problem in every file is reported at once (file:line:col, key).
+
+use crate::stage::{Param, Params, Study};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use yamlcheck::{Map, Node, Problems, Value};
+
+/// A declared parameter of an experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDecl {
+    pub name: String,
+    pub default: Param,
+    pub unit: String,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub line: usize,
+}
+
+/// Grid of an experiment: a cartesian product of lists, zipped lists and replicates.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Grid {
+    /// Varied together, one value of each per point (all the same length).
+    pub zip: Vec<(String, Vec<Param>)>,
+    /// Every combination.
+    pub cartesian: Vec<(String, Vec<Param>)>,
+    pub replicates: u64,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    pub set: Params,
+    pub grid: Option<Grid>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    pub name: String,
+    pub file: PathBuf,
+    pub study: String,
+    pub description: String,
+    pub params: Vec<ParamDecl>,
+    pub grid: Grid,
+    pub profiles: BTreeMap<String, Profile>,
+    pub stages: Vec<String>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PipelineSpec {
+    pub file: PathBuf,
+    pub root: PathBuf,
+    pub experiments: Vec<Experiment>,
+    pub profiles: Vec<String>,
+    pub default_profile: String,
+    pub report: Option<PathBuf>,
+}
+
+/// Spec errors: every problem of every file.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", .0.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("\n"))]
+pub struct SpecError(pub Vec<Problems>);
+
+impl SpecError {
+    pub fn count(&self) -> usize {
+        self.0.iter().map(|p| p.len()).sum()
+    }
+}
+
+fn param_of(n: &Node) -> Option<Param> {
+    match &n.value {
+        Value::Int(i) => Some(Param::Int(*i)),
+        Value::Float(f) => Some(Param::Float(*f)),
+        Value::Str(s) => Some(Param::Str(s.clone())),
+        Value::Bool(b) => Some(Param::Bool(*b)),
+        _ => None,
+    }
+}
+
+fn read_text(path: &Path, p: &mut Problems, at: Option<(usize, usize, &str)>) -> Option<String> {
+    match std::fs::read_to_string(path) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            let (l, c, k) = at.unwrap_or((1, 1, ""));
+            p.at(l, c, k, format!("cannot read {}: {e}", path.display()));
+            None
+        }
+    }
+}
+
+/// Load and check `pipeline.yaml` and every experiment it names against the
+/// studies known to this binary.
+pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, SpecError> {
+    let root = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    let root = if root.as_os_str().is_empty() {
+        PathBuf::from(".")
+    } else {
+        root
+    };
+    let mut all = vec![];
+    let mut p = Problems::new(file.display().to_string());
+    let Some(text) = read_text(file, &mut p, None) else {
+        return Err(SpecError(vec![p]));
+    };
+    let doc = match yamlcheck::parse(&text) {
+        Ok(d) => d,
+        Err((l, c, m)) => {
+            p.at(l, c, "", format!("YAML syntax error: {m}"));
+            return Err(SpecError(vec![p]));
+        }
+    };
+    let mut experiments = vec![];
+    let mut profiles = vec![
+        "smoke".to_string(),
+        "quick".to_string(),
+        "paper".to_string(),
+    ];
+    let mut default_profile = "quick".to_string();
+    let mut report = None;
+    if let Some(mut m) = Map::open(&doc, "", &mut p) {
+        if let Some(n) = m.get("profiles") {
+            match n.as_seq() {
+                Some(items) => {
+                    profiles = items
+                        .iter()
+                        .filter_map(|i| i.as_str().map(String::from))
+                        .collect()
+                }
+                None => p.node(n, "profiles", "expected a list of profile names"),
+            }
+        }
+        if let Some(d) = m.str_opt("default_profile", &mut p) {
+            if !profiles.iter().any(|x| x == d) {
+                let names: Vec<&str> = profiles.iter().map(|s| s.as_str()).collect();
+                let hint = yamlcheck::suggest(d, &names)
+                    .map(|c| format!("; did you mean `{c}`?"))
+                    .unwrap_or_default();
+                p.node(
+                    m.get("default_profile").unwrap(),
+                    "default_profile",
+                    format!(
+                        "`{d}` is not one of the profiles ({}){hint}",
+                        profiles.join(", ")
+                    ),
+                );
+            }
+            default_profile = d.to_string();
+        }
+        report = m.str_opt("report", &mut p).map(|r| root.join(r));
+        m.allow(&["settings"]);
+        match m.get("experiments") {
+            None => p.node(&doc, "experiments", "missing required key"),
+            Some(n) => match n.as_seq() {
+                None => p.node(n, "experiments", "expected a list of experiment files"),
+                Some(items) => {
+                    for (k, it) in items.iter().enumerate() {
+                        let key = format!("experiments[{k}]");
+                        let Some(rel) = it.as_str() else {
+                            p.node(it, &key, "expected a file name");
+                            continue;
+                        };
+                        let path = root.join(rel);
+                        let Some(t) = read_text(&path, &mut p, Some((it.line, it.col, &key)))
+                        else {
+                            continue;
+                        };
+                        match load_experiment(&path, &t, studies, &profiles) {
+                            Ok(e) => experiments.push(e),
+                            Err(ep) => all.push(ep),
+                        }
+                    }
+                }
+            },
+        }
+        m.finish(&mut p);
+    }
+    let mut names: BTreeMap<String, PathBuf> = BTreeMap::new();
+    for e in &experiments {
+        if let Some(prev) = names.insert(e.name.clone(), e.file.clone()) {
+            p.at(
+                1,
+                1,
+                "experiments",
+                format!(
+                    "experiment name `{}` used by {} and {}",
+                    e.name,
+                    prev.display(),
+                    e.file.display()
+                ),
+            );
+        }
+    }
+    if !p.is_empty() {
+        all.insert(0, p);
+    }
+    if !all.is_empty() {
+        return Err(SpecError(all));
+    }
+    Ok(PipelineSpec {
+        file: file.to_path_buf(),
+        root,
+        experiments,
+        profiles,
+        default_profile,
+        report,
+    })
+}
+
+fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Grid {
+    let mut g = Grid {
+        replicates: 1,
+        ..Default::default()
+    };
+    let Some(mut m) = Map::open(n, path, p) else {
+        return g;
+    };
+    let names: Vec<&str> = decls.iter().map(|d| d.name.as_str()).collect();
+    let read_lists =
+        |key: &'static str, m: &mut Map, p: &mut Problems| -> Vec<(String, Vec<Param>)> {
+            let mut out = vec![];
+            let Some(ln) = m.get(key) else { return out };
+            let Some(lm) = Map::open(ln, &format!("{path}.{key}"), p) else {
+                return out;
+            };
+            for (k, v) in lm.entries() {
+                let kp = format!("{path}.{key}.{}", k.name);
+                let Some(decl) = decls.iter().find(|d| d.name == k.name) else {
+                    let hint = yamlcheck::suggest(&k.name, &names)
+                        .map(|c| format!("; did you mean `{c}`?"))
+                        .unwrap_or_default();
+                    p.at(
+                        k.line,
+                        k.col,
+                        &kp,
+                        format!("unknown parameter{hint} (declared: {})", names.join(", ")),
+                    );
+                    continue;
+                };
+                let Some(items) = v.as_seq() else {
+                    p.node(
+                        v,
+                        &kp,
+                        format!("expected a list of values, found {}", v.kind()),
+                    );
+                    continue;
+                };
+                if items.is_empty() {
+                    p.node(v, &kp, "empty list");
+                }
+                let mut vals = vec![];
+                for (i, it) in items.iter().enumerate() {
+                    match param_of(it) {
+                        Some(x) => {
+                            check_range(decl, &x, it, &format!("{kp}[{i}]"), p);
+                            vals.push(x)
+                        }
+                        None => p.node(
+                            it,
+                            &format!("{kp}[{i}]"),
+                            format!("expected a scalar, found {}", it.kind()),
+                        ),
+                    }
+                }
+                if out.iter().any(|(n, _): &(String, Vec<Param>)| *n == k.name) {
+                    p.at(k.line, k.col, &kp, "parameter listed twice");
+                }
+                out.push((k.name.clone(), vals));
+            }
+            out
+        };
+    g.cartesian = read_lists("cartesian", &mut m, p);
+    g.zip = read_lists("zip", &mut m, p);
+    if let Some(first) = g.zip.first() {
+        for (name, vals) in &g.zip {
+            if vals.len() != first.1.len() {
+                p.node(
+                    m.get("zip").unwrap(),
+                    &format!("{path}.zip.{name}"),
+                    format!(
+                        "zipped lists must have the same length ({} has {}, {} has {})",
+                        first.0,
+                        first.1.len(),
+                        name,
+                        vals.len()
+                    ),
+                );
+            }
+        }
+    }
+    for (name, _) in &g.zip {
+        if g.cartesian.iter().any(|(c, _)| c == name) {
+            p.node(
+                n,
+                &format!("{path}.zip.{name}"),
+                "a parameter cannot be both zipped and cartesian",
+            );
+        }
+    }
+    g.replicates = m.u64_opt("replicates", p).unwrap_or(1).max(1);
+    g.seed = m.u64_opt("seed", p).unwrap_or(0);
+    m.finish(p);
+    g
+}
+
+fn check_range(d: &ParamDecl, v: &Param, n: &Node, path: &str, p: &mut Problems) {
+    if let Some(x) = v.as_f64() {
+        if d.min.is_some_and(|lo| x < lo) || d.max.is_some_and(|hi| x > hi) {
+            p.node(
+                n,
+                path,
+                format!(
+                    "{} = {} is out of range [{}, {}]",
+                    d.name,
+                    v.canonical(),
+                    d.min.map_or("-inf".into(), |x| x.to_string()),
+                    d.max.map_or("inf".into(), |x| x.to_string())
+                ),
+            );
+        }
+    }
+    if std::mem::discriminant(v) != std::mem::discriminant(&d.default)
+        && !(v.as_f64().is_some() && d.default.as_f64().is_some())
+    {
+        p.node(
+            n,
+            path,
+            format!(
+                "{} expects the type of its default ({}), got {}",
+                d.name,
+                d.default.canonical(),
+                v.canonical()
+            ),
+        );
+    }
+}
+
+fn load_experiment(
+    path: &Path,
+    text: &str,
+    studies: &[Box<dyn Study>],
+    profile_names: &[String],
+) -> Result<Experiment, Problems> {
+    let mut p = Problems::new(path.display().to_string());
+    let doc = match yamlcheck::parse(text) {
+        Ok(d) => d,
+        Err((l, c, m)) => {
+            p.at(l, c, "", format!("YAML syntax error: {m}"));
+            return Err(p);
+        }
+    };
+    let Some(mut m) = Map::open(&doc, "", &mut p) else {
+        return Err(p);
+    };
+    let name = m.str("name", &mut p).unwrap_or("").to_string();
+    let study_names: Vec<&str> = studies.iter().map(|s| s.name()).collect();
+    let study = match m.str("study", &mut p) {
+        Some(s) if study_names.contains(&s) => s.to_string(),
+        Some(s) => {
+            let hint = yamlcheck::suggest(s, &study_names)
+                .map(|c| format!("; did you mean `{c}`?"))
+                .unwrap_or_default();
+            p.node(
+                m.get("study").unwrap(),
+                "study",
+                format!(
+                    "unknown study `{s}` (known: {}){hint}",
+                    study_names.join(", ")
+                ),
+            );
+            String::new()
+        }
+        None => String::new(),
+    };
+    let description = m.str_opt("description", &mut p).unwrap_or("").to_string();
+    let mut params = vec![];
+    if let Some(n) = m.get("parameters") {
+        if let Some(pm) = Map::open(n, "parameters", &mut p) {
+            for (k, v) in pm.entries() {
+                let kp = format!("parameters.{}", k.name);
+                let (default, unit, min, max) = match &v.value {
+                    Value::Map(_) => {
+                        let mut dm = Map::open(v, &kp, &mut p).unwrap();
+                        let d = dm.get("default").and_then(param_of);
+                        if d.is_none() {
+                            p.node(
+                                v,
+                                &format!("{kp}.default"),
+                                "missing required scalar `default`",
+                            );
+                        }
+                        let unit = dm.str_opt("unit", &mut p).unwrap_or("").to_string();
+                        let min = dm.f64_opt("min", &mut p);
+                        let max = dm.f64_opt("max", &mut p);
+                        dm.allow(&["description"]);
+                        dm.finish(&mut p);
+                        (d, unit, min, max)
+                    }
+                    _ => (param_of(v), String::new(), None, None),
+                };
+                if let Some(d) = default {
+                    let decl = ParamDecl {
+                        name: k.name.clone(),
+                        default: d.clone(),
+                        unit,
+                        min,
+                        max,
+                        line: k.line,
+                    };
+                    check_range(&decl, &d, v, &kp, &mut p);
+                    params.push(decl);
+                } else if !matches!(v.value, Value::Map(_)) {
+                    p.node(
+                        v,
+                        &kp,
+                        format!(
+                            "expected a value or {{default, unit, min, max}}, found {}",
+                            v.kind()
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    let grid = match m.get("grid") {
+        Some(n) => read_grid(n, "grid", &params, &mut p),
+        None => Grid {
+            replicates: 1,
+            ..Default::default()
+        },
+    };
+    let mut profiles = BTreeMap::new();
+    if let Some(n) = m.get("profiles") {
+        if let Some(pm) = Map::open(n, "profiles", &mut p) {
+            let pnames: Vec<&str> = profile_names.iter().map(|s| s.as_str()).collect();
+            for (k, v) in pm.entries() {
+                let kp = format!("profiles.{}", k.name);
+                if !pnames.contains(&k.name.as_str()) {
+                    let hint = yamlcheck::suggest(&k.name, &pnames)
+                        .map(|c| format!("; did you mean `{c}`?"))
+                        .unwrap_or_default();
+                    p.at(
+                        k.line,
+                        k.col,
+                        &kp,
+                        format!(
+                            "unknown profile{hint} (pipeline profiles: {})",
+                            pnames.join(", ")
+                        ),
+                    );
+                }
+                let mut set = Params::new();
+                let mut grid = None;
+                if let Some(vm) = Map::open(v, &kp, &mut p) {
+                    for (pk, pv) in vm.entries() {
+                        if pk.name == "grid" {
+                            grid = Some(read_grid(pv, &format!("{kp}.grid"), &params, &mut p));
+                            continue;
+                        }
+                        let Some(decl) = params.iter().find(|d| d.name == pk.name) else {
+                            let names: Vec<&str> = params
+                                .iter()
+                                .map(|d| d.name.as_str())
+                                .chain(["grid"])
+                                .collect();
+                            let hint = yamlcheck::suggest(&pk.name, &names)
+                                .map(|c| format!("; did you mean `{c}`?"))
+                                .unwrap_or_default();
+                            p.at(
+                                pk.line,
+                                pk.col,
+                                &format!("{kp}.{}", pk.name),
+                                format!("unknown parameter{hint}"),
+                            );
+                            continue;
+                        };
+                        match param_of(pv) {
+                            Some(x) => {
+                                check_range(decl, &x, pv, &format!("{kp}.{}", pk.name), &mut p);
+                                set.insert(pk.name.clone(), x);
+                            }
+                            None => p.node(
+                                pv,
+                                &format!("{kp}.{}", pk.name),
+                                format!("expected a scalar, found {}", pv.kind()),
+                            ),
+                        }
+                    }
+                }
+                profiles.insert(k.name.clone(), Profile { set, grid });
+            }
+        }
+    }
+    let study_impl = studies.iter().find(|s| s.name() == study);
+    let known_stages: Vec<&'static str> = study_impl
+        .map(|s| s.stages().into_iter().map(|(n, _)| n).collect())
+        .unwrap_or_default();
+    let stages = match m.get("stages") {
+        None => known_stages.iter().map(|s| s.to_string()).collect(),
+        Some(n) => match n.as_seq() {
+            None => {
+                p.node(n, "stages", "expected a list of stage names");
+                vec![]
+            }
+            Some(items) => {
+                let mut v = vec![];
+                for (k, it) in items.iter().enumerate() {
+                    match it.as_str() {
+                        Some(s) if known_stages.contains(&s) || study_impl.is_none() => {
+                            v.push(s.to_string())
+                        }
+                        Some(s) => {
+                            let hint = yamlcheck::suggest(s, &known_stages)
+                                .map(|c| format!("; did you mean `{c}`?"))
+                                .unwrap_or_default();
+                            p.node(
+                                it,
+                                &format!("stages[{k}]"),
+                                format!(
+                                    "unknown stage `{s}` of study `{study}` (known: {}){hint}",
+                                    known_stages.join(", ")
+                                ),
+                            );
+                        }
+                        None => p.node(it, &format!("stages[{k}]"), "expected a stage name"),
+                    }
+                }
+                v
+            }
+        },
+    };
+    m.finish(&mut p);
+    if let Some(s) = study_impl {
+        if let Err(cycle) = crate::plan::stage_order(s.as_ref()) {
+            p.at(
+                1,
+                1,
+                "stages",
+                format!("stage dependency cycle: {}", cycle.join(" -> ")),
+            );
+        }
+    }
+    if !p.is_empty() {
+        return Err(p);
+    }
+    Ok(Experiment {
+        name,
+        file: path.to_path_buf(),
+        study,
+        description,
+        params,
+        grid,
+        profiles,
+        stages,
+    })
+}
