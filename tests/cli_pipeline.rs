@@ -1,0 +1,325 @@
+//! `repro run` and friends through the real binary, each in a fresh
+//! directory: caching, incremental grids, kill -9 and resume, concurrent runs,
+//! spec errors, and Python (pyarrow) reading our Parquet.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn repro(dir: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_repro"));
+    c.current_dir(dir);
+    c
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("repro-pipe-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("experiments")).unwrap();
+    d
+}
+
+fn walkers(dir: &Path, ds: &str, walkers: u64, steps: u64) {
+    std::fs::write(dir.join("pipeline.yaml"), "experiments:\n  - experiments/walkers.yaml\nprofiles: [smoke, quick, paper]\ndefault_profile: quick\n").unwrap();
+    std::fs::write(
+        dir.join("experiments/walkers.yaml"),
+        format!(
+            "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: {{default: {walkers}, min: 1}}\n  D: {{default: 1.0e-3, min: 0.0}}\n  dt: 0.01\n  steps: {{default: {steps}, min: 1}}\n  frame_every: 10\ngrid:\n  cartesian:\n    D: [{ds}]\n  replicates: 2\n"
+        ),
+    )
+    .unwrap();
+}
+
+fn last_line(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .last()
+        .unwrap_or("")
+        .to_string()
+}
+
+#[test]
+fn second_run_is_cached_and_a_new_grid_value_runs_only_its_tasks() {
+    let d = fresh_dir("grid");
+    walkers(&d, "1.0e-3, 2.0e-3", 2000, 100);
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(last_line(&o), "ran=9 cached=0 failed=0");
+    assert!(d.join("results/walkers/summary.parquet").is_file());
+    assert!(
+        d.join("results/walkers/summary.parquet.provenance.json")
+            .is_file()
+    );
+    let o = repro(&d).arg("run").output().unwrap();
+    assert_eq!(last_line(&o), "ran=0 cached=9 failed=0");
+    // one more value: its 2 replicates × (simulate, analyse) + the aggregate
+    walkers(&d, "1.0e-3, 2.0e-3, 3.0e-3", 2000, 100);
+    let o = repro(&d).args(["run", "--dry-run"]).output().unwrap();
+    assert_eq!(last_line(&o), "would_run=5 fresh=8");
+    let o = repro(&d).arg("run").output().unwrap();
+    assert_eq!(last_line(&o), "ran=5 cached=8 failed=0");
+    // status as JSON: every task fresh
+    let o = repro(&d)
+        .args(["status", "--format", "json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let arr = v.as_array().unwrap();
+    assert_eq!(arr.len(), 13);
+    assert!(arr.iter().all(|t| t["state"] == "fresh"
+        && t["id"].is_string()
+        && t["stage"].is_string()
+        && t["reason"].is_string()));
+    // a parameter change is named in status and explain
+    walkers(&d, "1.0e-3, 2.0e-3, 3.0e-3", 2000, 120);
+    let o = repro(&d)
+        .args(["explain", "walkers/D=0.001,rep=0/simulate"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("state  stale") && text.contains("parameter steps: 100 -> 120"),
+        "{text}"
+    );
+    let o = repro(&d)
+        .args(["why", "results/walkers/summary.parquet"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("produced by task walkers/aggregate"));
+    // the fit recovers D (the synthetic study's own check)
+    let o = repro(&d).args(["verify", "--rerun", "2"]).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("corrupt=0"), "{text}");
+}
+
+#[test]
+fn a_killed_run_resumes_and_leaves_no_half_written_results() {
+    let d = fresh_dir("kill");
+    walkers(&d, "1.0e-3, 2.0e-3, 3.0e-3", 20000, 300);
+    let mut child = repro(&d)
+        .args(["run", "-j", "1"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let err = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(err).lines();
+    // wait until the first task has completed, then kill -9 in the middle of the next
+    loop {
+        let l = lines
+            .next()
+            .expect("run ended before any task finished")
+            .unwrap();
+        if l.starts_with("done ") {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!d.join("results/walkers/summary.parquet").exists());
+    for e in walk(&d.join("results"))
+        .into_iter()
+        .chain(walk(&d.join(".repro/objects")))
+    {
+        assert!(
+            !e.to_string_lossy().ends_with(".tmp"),
+            "half-written file {}",
+            e.display()
+        );
+    }
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let last = last_line(&o);
+    let cached: usize = last
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("cached="))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let ran: usize = last
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("ran="))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(cached >= 1, "completed work must be reused: {last}");
+    assert_eq!(ran + cached, 13, "{last}");
+    assert!(d.join("results/walkers/summary.parquet").is_file());
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut v = vec![];
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                v.extend(walk(&p));
+            } else {
+                v.push(p);
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn a_concurrent_run_is_refused_with_the_lock_holder() {
+    let d = fresh_dir("lock");
+    walkers(&d, "1.0e-3, 2.0e-3, 3.0e-3", 20000, 300);
+    let mut first = repro(&d)
+        .args(["run", "-j", "1"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(first.stderr.take().unwrap()).lines();
+    // the lock is taken before the first task starts
+    loop {
+        let l = lines.next().expect("first run ended early").unwrap();
+        if l.starts_with("start ") {
+            break;
+        }
+    }
+    let o = repro(&d).arg("run").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains(&format!("locked by process {}", first.id())),
+        "{err}"
+    );
+    // drain and finish the first run: it must complete normally
+    for _ in lines {}
+    assert!(first.wait().unwrap().success());
+    let o = repro(&d).arg("run").output().unwrap();
+    assert_eq!(last_line(&o), "ran=0 cached=13 failed=0");
+}
+
+fn spec_errors(pipeline: &str, experiment: &str) -> String {
+    let d = fresh_dir(&format!("spec{}", pipeline.len() + experiment.len()));
+    std::fs::write(d.join("pipeline.yaml"), pipeline).unwrap();
+    std::fs::write(d.join("experiments/walkers.yaml"), experiment).unwrap();
+    let o = repro(&d).arg("run").output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        !d.join(".repro").exists(),
+        "nothing may run on a spec error"
+    );
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+#[test]
+fn spec_errors_are_all_reported_with_file_line_and_key() {
+    let pipeline = "experiments:\n  - experiments/walkers.yaml\n  - experiments/missing.yaml\ndefault_profile: quick\nreprot: report/\n";
+    let experiment = "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: {default: 100, min: 1}\n  D: {default: 1.0e-3, min: 0.0}\n  dt: 0.01\n  steps: 10\n  frame_every: 5\ngrid:\n  cartesian:\n    D: [1.0e-3, -2.0e-3]\n    walker: [10]\nprofiles:\n  smoke: {walkers: -5}\n  quik: {}\nstages: [simulate, analyze]\n";
+    let err = spec_errors(pipeline, experiment);
+    for needle in [
+        "pipeline.yaml:3:5: `experiments[1]`: cannot read",
+        "pipeline.yaml:5:1: `reprot`: unknown key; did you mean `report`?",
+        "walkers.yaml:11:",
+        "`grid.cartesian.D[1]`: D = -0.002 is out of range [0, inf]",
+        "`grid.cartesian.walker`: unknown parameter; did you mean `walkers`?",
+        "`profiles.smoke.walkers`: walkers = -5 is out of range [1, inf]",
+        "`profiles.quik`: unknown profile; did you mean `quick`?",
+        "`stages[1]`: unknown stage `analyze` of study `random_walkers`",
+        "did you mean `analyse`?",
+        "7 problem(s)",
+    ] {
+        assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
+    }
+}
+
+#[test]
+fn unknown_study_and_yaml_syntax_errors() {
+    let err = spec_errors(
+        "experiments: [experiments/walkers.yaml]\n",
+        "name: w\nstudy: random_walker\n",
+    );
+    assert!(
+        err.contains("walkers.yaml:2:8: `study`: unknown study `random_walker`")
+            && err.contains("did you mean `random_walkers`?"),
+        "{err}"
+    );
+    let err = spec_errors(
+        "experiments: [experiments/walkers.yaml\n",
+        "name: w\nstudy: random_walkers\n",
+    );
+    assert!(
+        err.contains("pipeline.yaml:") && err.contains("YAML syntax error"),
+        "{err}"
+    );
+}
+
+#[test]
+fn schema_and_dag_commands() {
+    let d = fresh_dir("schema");
+    walkers(&d, "1.0e-3", 100, 10);
+    let o = repro(&d).arg("schema").output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["properties"]["study"]["enum"][0], "random_walkers");
+    let o = repro(&d).args(["dag", "--format", "dot"]).output().unwrap();
+    let dot = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        dot.starts_with("digraph")
+            && dot.contains("walkers/D=0.001,rep=0/simulate")
+            && dot.contains("->"),
+        "{dot}"
+    );
+    let o = repro(&d)
+        .args(["dag", "--format", "mermaid"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("flowchart LR"));
+}
+
+#[test]
+fn python_reads_our_parquet_with_pyarrow() {
+    let d = fresh_dir("pyarrow");
+    walkers(&d, "1.0e-3", 500, 60);
+    assert!(repro(&d).arg("run").output().unwrap().status.success());
+    let sim = d.join("sim");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../experiments/scenarios/linear_binary_collision.yaml");
+    assert!(
+        repro(&d)
+            .arg("sim")
+            .arg(&sc)
+            .arg("--out")
+            .arg(&sim)
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+    let script = r#"
+import sys, pyarrow.parquet as pq
+s = pq.read_table(sys.argv[1])
+assert s.num_rows == 2, s.num_rows
+assert s.schema.field("D_fit").metadata[b"unit"] == b"m^2/s"
+assert s.schema.metadata[b"repro.table"] == b"walkers_summary"
+f = pq.read_table(sys.argv[2])
+assert f.column_names[:12] == ["time","id","x","y","z","vx","vy","vz","wx","wy","wz","radius"], f.column_names
+assert f.schema.field("x").metadata[b"unit"] == b"m"
+c = pq.read_table(sys.argv[3])
+assert c.num_rows > 0 and "fn" in c.column_names
+print("ok", s.num_rows, f.num_rows, c.num_rows)
+"#;
+    let o = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(d.join("results/walkers/summary.parquet"))
+        .arg(sim.join("frames.parquet"))
+        .arg(sim.join("contacts.parquet"))
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "pyarrow check failed (is pyarrow installed? .ci/run installs it):\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
