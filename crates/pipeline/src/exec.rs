@@ -401,110 +401,124 @@ impl Executor for LocalExecutor {
         let jobs = opts.jobs.max(1);
         let sel = selection(plan, opts.only.as_deref());
         let commit = git_commit(root);
+        let mut dependents: Vec<Vec<usize>> = vec![vec![]; n];
+        let mut remaining = vec![0usize; n];
+        for (k, t) in plan.tasks.iter().enumerate() {
+            if !sel[k] {
+                continue;
+            }
+            remaining[k] = t.deps.len();
+            for &d in &t.deps {
+                dependents[d].push(k);
+            }
+        }
         struct Shared {
             slots: Vec<Slot>,
+            remaining: Vec<usize>,
+            /// Ready tasks, smallest plan index first (deterministic order).
+            ready: std::collections::BTreeSet<usize>,
             running: usize,
             stop: bool,
             summary: RunSummary,
         }
+        let ready = (0..n).filter(|&k| sel[k] && remaining[k] == 0).collect();
         let shared = Mutex::new(Shared {
             slots: (0..n).map(|_| Slot::Waiting).collect(),
+            remaining,
+            ready,
             running: 0,
             stop: false,
             summary: RunSummary::default(),
         });
         let cv = std::sync::Condvar::new();
+        // mark k done or failed and release its dependents
+        let settle = |g: &mut Shared, k: usize, result: Option<BTreeMap<String, String>>| {
+            let ok = result.is_some();
+            g.slots[k] = match result {
+                Some(o) => Slot::Done(o),
+                None => Slot::Failed,
+            };
+            let mut stack = vec![(k, ok)];
+            while let Some((k, ok)) = stack.pop() {
+                for &c in &dependents[k] {
+                    if !ok {
+                        if matches!(g.slots[c], Slot::Waiting) {
+                            g.slots[c] = Slot::Failed;
+                            g.ready.remove(&c);
+                            g.summary.skipped += 1;
+                            obs.finished(
+                                &plan.tasks[c].id,
+                                &Outcome::Skipped("an upstream task failed".into()),
+                            );
+                            stack.push((c, false));
+                        }
+                    } else {
+                        g.remaining[c] -= 1;
+                        if g.remaining[c] == 0 && matches!(g.slots[c], Slot::Waiting) {
+                            g.ready.insert(c);
+                        }
+                    }
+                }
+            }
+        };
         std::thread::scope(|s| {
             for _ in 0..jobs {
                 s.spawn(|| {
                     loop {
-                        // pick the first ready task (plan order = dependency order)
                         let mut g = shared.lock().unwrap();
-                        let picked = loop {
-                            if g.stop && g.running == 0 {
+                        let k = loop {
+                            if !g.stop {
+                                if let Some(k) = g.ready.pop_first() {
+                                    break Some(k);
+                                }
+                            }
+                            if g.running == 0 {
                                 break None;
-                            }
-                            let mut any_waiting = false;
-                            let mut found = None;
-                            for k in 0..n {
-                                if !sel[k] || !matches!(g.slots[k], Slot::Waiting) {
-                                    continue;
-                                }
-                                any_waiting = true;
-                                let t = &plan.tasks[k];
-                                if t.deps.iter().any(|&d| matches!(g.slots[d], Slot::Failed)) {
-                                    g.slots[k] = Slot::Failed;
-                                    g.summary.skipped += 1;
-                                    obs.finished(
-                                        &t.id,
-                                        &Outcome::Skipped("an upstream task failed".into()),
-                                    );
-                                    cv.notify_all();
-                                    found = Some(None);
-                                    break;
-                                }
-                                if t.deps.iter().all(|&d| matches!(g.slots[d], Slot::Done(_)))
-                                    && !g.stop
-                                {
-                                    found = Some(Some(k));
-                                    break;
-                                }
-                            }
-                            match found {
-                                Some(Some(k)) => break Some(k),
-                                Some(None) => continue,
-                                None => {}
-                            }
-                            if !any_waiting || g.stop {
-                                if g.running == 0 || !any_waiting {
-                                    break None;
-                                }
                             }
                             g = cv.wait(g).unwrap();
                         };
-                        let Some(k) = picked else {
+                        let Some(k) = k else {
                             cv.notify_all();
                             return;
                         };
                         let t = &plan.tasks[k];
-                        let outs: Vec<Option<BTreeMap<String, String>>> = g
-                            .slots
-                            .iter()
-                            .map(|s| {
-                                if let Slot::Done(o) = s {
-                                    Some(o.clone())
-                                } else {
-                                    None
+                        // inputs: the outputs of the (done) dependencies
+                        let mut ins = BTreeMap::new();
+                        let mut inputs = vec![];
+                        for &d in &t.deps {
+                            if let Slot::Done(o) = &g.slots[d] {
+                                let dt = &plan.tasks[d];
+                                for (name, h) in o {
+                                    ins.insert(format!("{}:{name}", dt.id), h.clone());
+                                    inputs.push(Input {
+                                        task: dt.id.clone(),
+                                        name: name.clone(),
+                                        path: PathBuf::new(),
+                                        params: dt.params.clone(),
+                                    });
                                 }
-                            })
-                            .collect();
-                        let (ins, inputs) = input_hashes(t, &outs, plan).expect("deps done");
+                            }
+                        }
+                        g.slots[k] = Slot::Running;
+                        g.running += 1;
+                        let waiting = g.ready.len();
+                        drop(g);
                         let parts = KeyParts::of(t, ins);
                         let key = parts.key();
                         if !opts.force {
                             if let Some(rec) = cache.record(&key) {
-                                g.slots[k] = Slot::Done(outputs_of(&rec));
+                                let mut g = shared.lock().unwrap();
+                                g.running -= 1;
                                 g.summary.cached += 1;
+                                settle(&mut g, k, Some(outputs_of(&rec)));
                                 obs.finished(&t.id, &Outcome::Cached);
                                 cv.notify_all();
                                 continue;
                             }
                         }
-                        g.slots[k] = Slot::Running;
-                        g.running += 1;
                         // share the budget between what runs now and what is ready
-                        let ready = (0..n)
-                            .filter(|&q| {
-                                sel[q]
-                                    && matches!(g.slots[q], Slot::Waiting)
-                                    && plan.tasks[q]
-                                        .deps
-                                        .iter()
-                                        .all(|&d| matches!(g.slots[d], Slot::Done(_)))
-                            })
-                            .count();
-                        let threads = (jobs / (g.running + ready).clamp(1, jobs)).max(1);
-                        drop(g);
+                        let running = shared.lock().unwrap().running;
+                        let threads = (jobs / (running + waiting).clamp(1, jobs)).max(1);
                         obs.started(&t.id, threads);
                         let r = Self::run_one(
                             t, &parts, &key, &inputs, cache, root, threads, obs, &commit,
@@ -513,21 +527,21 @@ impl Executor for LocalExecutor {
                         g.running -= 1;
                         match r {
                             Ok((o, published)) => {
-                                g.slots[k] = Slot::Done(o);
                                 g.summary.ran += 1;
                                 g.summary.published.extend(published);
+                                settle(&mut g, k, Some(o));
                                 obs.finished(&t.id, &Outcome::Ran);
                             }
                             Err(e) => {
                                 let log = cache.failed_path(&key);
                                 let _ = std::fs::write(&log, format!("{e}\n"));
-                                g.slots[k] = Slot::Failed;
                                 g.summary.failed += 1;
                                 g.summary.failures.push((t.id.clone(), e.clone(), log));
                                 if !opts.keep_going {
                                     g.stop = true;
                                 }
                                 obs.finished(&t.id, &Outcome::Failed(e));
+                                settle(&mut g, k, None);
                             }
                         }
                         cv.notify_all();

@@ -13,6 +13,16 @@ pub enum Model {
 
 #[derive(Subcommand)]
 pub enum BenchCmd {
+    /// Planning + cache check of a no-op `repro run`: builds a synthetic
+    /// random-walker pipeline of about TASKS tasks in a temporary directory,
+    /// runs it once, then times full no-op runs (load, plan, status of every
+    /// task, lock) in this process. Prints noop_seconds=<median>.
+    Noop {
+        #[arg(long, default_value_t = 1000)]
+        tasks: usize,
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+    },
     /// The reference rotating drum of shared/bench (16,000 spheres, Fr = 1),
     /// timed from a settled, rotating state. Prints particle_steps_per_s= and state_hash=.
     Drum {
@@ -47,6 +57,7 @@ pub enum BenchCmd {
 
 pub fn run(cmd: BenchCmd) -> Result<i32> {
     match cmd {
+        BenchCmd::Noop { tasks, repeat } => noop(tasks, repeat),
         BenchCmd::Drum {
             threads,
             steps,
@@ -162,4 +173,52 @@ fn decode_state(b: &[u8]) -> Result<Vec<dem::ParticleInit<dem::Dim3>>> {
             }
         })
         .collect())
+}
+
+fn noop(tasks: usize, repeat: usize) -> Result<i32> {
+    let dir = std::env::temp_dir().join(format!("repro-noop-{}-{tasks}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("experiments"))?;
+    // 2 tasks per point plus one aggregate
+    let points = (tasks.saturating_sub(1) / 2).max(1);
+    let ds: Vec<String> = (0..points)
+        .map(|k| format!("{:e}", 1e-3 * (1.0 + k as f64 * 1e-3)))
+        .collect();
+    std::fs::write(
+        dir.join("pipeline.yaml"),
+        "experiments: [experiments/walkers.yaml]\ndefault_profile: quick\n",
+    )?;
+    std::fs::write(
+        dir.join("experiments/walkers.yaml"),
+        format!(
+            "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: 2\n  D: 1.0e-3\n  dt: 0.01\n  steps: 30\n  frame_every: 10\ngrid:\n  cartesian:\n    D: [{}]\n",
+            ds.join(", ")
+        ),
+    )?;
+    let file = dir.join("pipeline.yaml");
+    let t0 = Instant::now();
+    let first = crate::pipe::run_quiet(&file)?;
+    eprintln!(
+        "first run: {} tasks in {:.1} s",
+        first,
+        t0.elapsed().as_secs_f64()
+    );
+    let mut times = vec![];
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let ran = crate::pipe::run_quiet(&file)?;
+        times.push(t.elapsed().as_secs_f64());
+        anyhow::ensure!(ran == 0, "no-op run ran {ran} tasks");
+    }
+    times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    println!(
+        "bench noop tasks={} repeat={} min_s={:.4} max_s={:.4}",
+        points * 2 + 1,
+        times.len(),
+        times[0],
+        times[times.len() - 1]
+    );
+    println!("noop_seconds={:.4}", times[times.len() / 2]);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(0)
 }

@@ -541,3 +541,31 @@ pub fn schema() -> Result<i32> {
     println!("{}", serde_json::to_string_pretty(&s)?);
     Ok(0)
 }
+
+/// A whole `repro run` without output (benchmarks): returns the tasks run.
+pub fn run_quiet(file: &Path) -> Result<usize> {
+    let l = match load(file)? {
+        Ok(l) => l,
+        Err(code) => bail!("spec error ({code})"),
+    };
+    let profile = l.spec.default_profile.clone();
+    let mut holder = vec![];
+    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
+    let cache = Cache::open(&l.spec.root)?;
+    let _lock = Lock::acquire(&cache).map_err(|e| anyhow::anyhow!(e))?;
+    let jobs = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let s = LocalExecutor.execute(
+        &plan,
+        &cache,
+        &l.spec.root,
+        &RunOptions {
+            jobs,
+            ..Default::default()
+        },
+        &pipeline::NoObserver,
+    );
+    anyhow::ensure!(s.failed == 0, "{} tasks failed", s.failed);
+    Ok(s.ran)
+}
