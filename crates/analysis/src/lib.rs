@@ -6,5 +6,6 @@ pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 
 pub mod diffusion;
 pub mod fit;
+pub mod mixing;
 
 pub use fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit};

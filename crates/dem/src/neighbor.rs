@@ -61,17 +61,22 @@ impl CellGrid {
             cell *= 1.5;
         }
         let ncell: usize = dims.iter().product();
-        let mut cell_of = vec![0u32; n];
+        let cell_of: Vec<u32> = x
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|p| {
+                let c = p.to3();
+                let mut idx = 0usize;
+                for k in (0..D::D).rev() {
+                    let ck = (((c[k] - lo[k]) / cell) as usize).min(dims[k] - 1);
+                    idx = idx * dims[k] + ck;
+                }
+                idx as u32
+            })
+            .collect();
         let mut count = vec![0u32; ncell + 1];
-        for (i, p) in x.iter().enumerate() {
-            let c = p.to3();
-            let mut idx = 0usize;
-            for k in (0..D::D).rev() {
-                let ck = (((c[k] - lo[k]) / cell) as usize).min(dims[k] - 1);
-                idx = idx * dims[k] + ck;
-            }
-            cell_of[i] = idx as u32;
-            count[idx + 1] += 1;
+        for &c in &cell_of {
+            count[c as usize + 1] += 1;
         }
         for c in 0..ncell {
             count[c + 1] += count[c];

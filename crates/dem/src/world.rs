@@ -551,8 +551,8 @@ impl<D: Dim> World<D> {
     /// Reorder every per-particle array: new index k takes old index `sel[k]`
     /// (`sel` may drop particles). Pair state must be rebuilt afterwards.
     fn permute(&mut self, sel: &[usize]) {
-        fn take<T: Copy>(v: &mut Vec<T>, sel: &[usize]) {
-            let nv: Vec<T> = sel.iter().map(|&k| v[k]).collect();
+        fn take<T: Copy + Send + Sync>(v: &mut Vec<T>, sel: &[usize]) {
+            let nv: Vec<T> = sel.par_iter().with_min_len(CHUNK).map(|&k| v[k]).collect();
             *v = nv;
         }
         take(&mut self.id, sel);
@@ -599,6 +599,8 @@ impl<D: Dim> World<D> {
                 out
             };
             let mut keyed: Vec<(u64, u32)> = (0..n)
+                .into_par_iter()
+                .with_min_len(CHUNK)
                 .map(|k| {
                     let c = grid.cell_of[k] as usize;
                     let (cx, cy, cz) = (
@@ -612,7 +614,7 @@ impl<D: Dim> World<D> {
                     )
                 })
                 .collect();
-            keyed.sort_unstable();
+            keyed.par_sort_unstable();
             let order: Vec<usize> = keyed.iter().map(|&(_, k)| k as usize).collect();
             self.permute(&order);
             let old_of: Vec<u32> = order.iter().map(|&k| k as u32).collect();
@@ -685,14 +687,21 @@ impl<D: Dim> World<D> {
         let nw = self.walls.len();
         let margin = self.skin.max(1e-12);
         let r_plus: Vec<f64> = self.r.iter().map(|r| r + margin).collect();
-        let mut hits = Vec::new();
-        self.wall_cand = self
-            .walls
+        let (x, walls) = (&self.x, &self.walls);
+        self.wall_cand = walls
             .iter()
             .map(|w| {
-                hits.clear();
-                w.probe_batch(&self.x, &r_plus, &mut hits);
-                hits.iter().map(|&(k, _)| k).collect()
+                let parts: Vec<Vec<u32>> = x
+                    .par_chunks(CHUNK)
+                    .zip(r_plus.par_chunks(CHUNK))
+                    .enumerate()
+                    .map(|(c, (xc, rc))| {
+                        let mut hits = Vec::new();
+                        w.probe_batch(xc, rc, &mut hits);
+                        hits.iter().map(|&(o, _)| (c * CHUNK) as u32 + o).collect()
+                    })
+                    .collect();
+                parts.concat()
             })
             .collect();
         for k in 0..self.len() {

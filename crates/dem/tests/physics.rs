@@ -798,3 +798,84 @@ fn time_step_above_limit_is_refused() {
     let z = dem::contact::damping_ratio(0.5);
     assert!((lim - 2.0 * (m / 2.0 / 1e4).sqrt() * ((1.0 + z * z).sqrt() - z)).abs() < 1e-15);
 }
+
+#[test]
+fn random_packing_settles_until_the_kinetic_energy_criterion_holds() {
+    // 400 lognormal spheres inserted in a box, settled under gravity with the
+    // kinetic-energy criterion; the bed ends at rest, overlap-free to within
+    // its static overlaps (≈ m g N_layers / kn), inside the walls
+    let mat = Material {
+        density: 2500.0,
+        youngs_modulus: 1e8,
+        poisson_ratio: 0.3,
+    };
+    let mut table = PairTable::new(2);
+    let p = PairParams::linear(5e3, 1.45e3, 0.3, 0.5, TangentialDamping::FromKt);
+    table.set(0, 0, p);
+    table.set(0, 1, p);
+    let cfg = WorldConfig::<Dim3> {
+        dt: 2e-5,
+        gravity: v3(0.0, 0.0, -9.81),
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, table, vec![mat, mat]);
+    let l = 0.03;
+    for (pt, nrm) in [
+        ([0.0; 3], [1.0, 0.0, 0.0]),
+        ([0.0; 3], [0.0, 1.0, 0.0]),
+        ([0.0; 3], [0.0, 0.0, 1.0]),
+        ([l; 3], [-1.0, 0.0, 0.0]),
+        ([l; 3], [0.0, -1.0, 0.0]),
+    ] {
+        w.add_wall(
+            Box::new(Plane::new(Dim3::vec_from3(pt), Dim3::vec_from3(nrm))),
+            1,
+        );
+    }
+    let dist = dem::packing::SizeDistribution::kiln(0.0012, 0.04, 1.4);
+    let region = dem::packing::Region::Box {
+        lo: [0.0; 3],
+        hi: [l, l, 0.06],
+    };
+    let mut rng = dem::rng::Rng::new(21);
+    let pos = dem::packing::random_insertion(&region, &dist, 200, 3, &mut rng, 100_000);
+    assert_eq!(pos.len(), 200);
+    for (k, (x, r)) in pos.into_iter().enumerate() {
+        w.add_particle(particle(
+            k as u64,
+            Dim3::vec_from3(x),
+            v3(0.0, 0.0, 0.0),
+            r,
+            0,
+        ));
+    }
+    w.check_time_step().unwrap();
+    let m = w.mass(0);
+    // spec A.3's kinetic-energy criterion; the speed bound is 10x the spec's
+    // CHOICE so that a rattler in a cage does not keep this test busy
+    let crit = dem::packing::Settle {
+        ke_per_particle: 1e-4 * m * 9.81 * 0.0012,
+        max_speed: 1e-2 * (9.81f64 * 0.0012).sqrt(),
+        check_every: 500,
+        max_time: 3.0,
+    };
+    let (t, ok) = dem::packing::settle(&mut w, &crit).unwrap();
+    assert!(ok, "not settled after {t} s");
+    assert!(
+        t > 0.1,
+        "the bed must have fallen and come to rest, not stopped at once ({t} s)"
+    );
+    assert!(w.kinetic_energy() < crit.ke_per_particle * 200.0 && w.max_speed() < crit.max_speed);
+    let ps = w.particles();
+    assert!(
+        ps.iter()
+            .all(|p| p.position[2] > 0.0 && p.position[2] < 0.03),
+        "bed must be on the floor"
+    );
+    let worst = w
+        .contacts()
+        .iter()
+        .map(|c| c.overlap / 0.001)
+        .fold(0.0, f64::max);
+    assert!(worst < 0.02, "static overlaps stay small ({worst})");
+}
