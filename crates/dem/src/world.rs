@@ -798,18 +798,12 @@ impl<D: Dim> World<D> {
     }
 
     fn compute_forces_law<const HERTZ: bool>(&mut self) -> Result<(), DemError> {
-        let bad = self.pair_forces::<HERTZ>();
-        if let Some((i, frac)) = bad {
-            return Err(self.blow_up(
-                i,
-                format!("overlap of {:.1} % of the smaller radius", 100.0 * frac),
-            ));
+        let (pair_bad, wall_bad) = self.pair_forces::<HERTZ>();
+        if let Some((i, frac)) = pair_bad {
+            return Err(self.blow_up(i, format!("overlap of {:.1} % of the smaller radius", 100.0 * frac)));
         }
-        if let Some((p, frac)) = self.wall_forces::<HERTZ>() {
-            return Err(self.blow_up(
-                p,
-                format!("wall overlap of {:.1} % of the radius", 100.0 * frac),
-            ));
+        if let Some((p, frac)) = wall_bad {
+            return Err(self.blow_up(p, format!("wall overlap of {:.1} % of the radius", 100.0 * frac)));
         }
         Ok(())
     }
@@ -968,7 +962,7 @@ impl<D: Dim> World<D> {
     ///
     /// Every pass mutates only its own block's slices, so no locks, atomics or
     /// shared mutable state are needed. One thread means one block.
-    fn pair_forces<const HERTZ: bool>(&mut self) -> Option<(usize, f64)> {
+    fn pair_forces<const HERTZ: bool>(&mut self) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
         let n = self.len();
         // The block partition does not change the result (see above), so it
         // may follow the thread count: few large blocks keep remote pairs rare.
@@ -989,6 +983,8 @@ impl<D: Dim> World<D> {
         let mut rec_force = std::mem::take(&mut self.rec_force);
         let mut f = std::mem::take(&mut self.f);
         let mut t = std::mem::take(&mut self.t);
+        let mut wall_slots = std::mem::take(&mut self.wall_slots);
+        let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let this = &*self;
         let plan = &this.plan;
         let kb = &plan.kb;
@@ -1038,46 +1034,45 @@ impl<D: Dim> World<D> {
                 })
                 .reduce(|| None, |a, b| a.or(b))
         };
-        // pass A': incoming remote pairs, by particle then pair index
+        // pass B (one parallel region per step for the rest): per block, the
+        // incoming remote pairs (by particle, then pair index), the serial loop
+        // over local pairs, then the block's wall contacts
+        let nw = this.walls.len();
+        let wb: Vec<usize> = (0..kb.len()).map(|b| (b * block).min(n) * nw).collect();
         let rf_r = &remote_force;
-        f.par_chunks_mut(block)
-            .zip(t.par_chunks_mut(block))
+        let recs: Vec<Option<&mut [D::V]>> = if record {
+            split_blocks(&mut rec_force, kb).into_iter().map(Some).collect()
+        } else {
+            (0..kb.len() - 1).map(|_| None).collect()
+        };
+        let (bad_b, bad_w) = split_blocks(&mut hist, kb)
+            .into_par_iter()
+            .zip(split_blocks(&mut flags, kb))
+            .zip(recs)
+            .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
+            .zip(split_blocks(&mut wall_slots, &wb).into_par_iter().zip(split_blocks(&mut wall_touch, &wb)))
             .enumerate()
-            .for_each(|(b, (fb, tb))| {
+            .map(|(b, ((((hb, flb), rec), (fb, tb)), (wsb, wtb)))| {
+                let mut bad = None;
+                let mut badw = None;
+                let (i0, i1) = (b * block, ((b + 1) * block).min(n));
                 fb.iter_mut().for_each(|v| *v = D::V::zero());
                 tb.iter_mut().for_each(|v| *v = D::A::zero());
-                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
-                {
+                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]] {
                     let pf = &rf_r[ri as usize];
                     if pf.touching {
                         fb[po as usize] -= pf.force;
                         tb[po as usize] += pf.tq_j;
                     }
                 }
-            });
-        // pass B: local pairs, serial order inside each block
-        let recs: Vec<Option<&mut [D::V]>> = if record {
-            split_blocks(&mut rec_force, kb)
-                .into_iter()
-                .map(Some)
-                .collect()
-        } else {
-            (0..kb.len() - 1).map(|_| None).collect()
-        };
-        let bad_b = split_blocks(&mut hist, kb)
-            .into_par_iter()
-            .zip(split_blocks(&mut flags, kb))
-            .zip(recs)
-            .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
-            .enumerate()
-            .map(|(b, (((hb, flb), rec), (fb, tb)))| {
-                let mut bad = None;
-                let (i0, i1) = (b * block, ((b + 1) * block).min(n));
                 let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
                 this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, &mut bad);
-                bad
+                if nw > 0 {
+                    this.walls_range::<HERTZ>(i0, fb, tb, wsb, wtb, &mut badw);
+                }
+                (bad, badw)
             })
-            .reduce(|| None, |a, b| a.or(b));
+            .reduce(|| (None, None), |a, b| (a.0.or(b.0), a.1.or(b.1)));
         if record {
             // block-crossing pairs: their forces are in remote_force
             for (r, &(_, k)) in plan.remote.iter().enumerate() {
@@ -1091,86 +1086,50 @@ impl<D: Dim> World<D> {
         self.rec_valid = record;
         self.f = f;
         self.t = t;
-        bad_a.or(bad_b)
+        self.wall_slots = wall_slots;
+        self.wall_touch = wall_touch;
+        (bad_a.or(bad_b), bad_w)
     }
 
-    /// Wall contacts, added to `f` and `t` per particle (after the pair sums).
-    fn wall_forces<const HERTZ: bool>(&mut self) -> Option<(usize, f64)> {
+    /// Wall contacts of the particles `p0..p0 + fb.len()`, added to their
+    /// forces and torques after the pair sums (walls outer, particles inner:
+    /// each particle adds its wall forces in wall order).
+    #[allow(clippy::too_many_arguments)]
+    fn walls_range<const HERTZ: bool>(&self, p0: usize, fb: &mut [D::V], tb: &mut [D::A], wc: &mut [WallSlot<D>], tw: &mut [u8], bad: &mut Option<(usize, f64)>) {
         let nw = self.walls.len();
-        if nw == 0 {
-            return None;
-        }
-        let mut f = std::mem::take(&mut self.f);
-        let mut t = std::mem::take(&mut self.t);
-        let mut slots = std::mem::take(&mut self.wall_slots);
-        let mut touch = std::mem::take(&mut self.wall_touch);
-        let this = &*self;
-        let (x, v, w, r) = (&this.x, &this.v, &this.w, &this.r);
-        let bad = f
-            .par_chunks_mut(CHUNK)
-            .zip(t.par_chunks_mut(CHUNK))
-            .zip(slots.par_chunks_mut(CHUNK * nw))
-            .zip(touch.par_chunks_mut(CHUNK * nw))
-            .enumerate()
-            .map(|(c, (((fc, tc), wc), tw))| {
-                let mut bad = None;
-                let p0 = c * CHUNK;
-                let len = fc.len();
-                // walls outer, particles inner: each particle still adds its wall
-                // forces in wall order, so the sums do not depend on the loop order
-                for (wi, wall) in this.walls.iter().enumerate() {
-                    let cand = &this.wall_cand[wi];
-                    let lo = cand.partition_point(|&k| (k as usize) < p0);
-                    let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
-                    for &k in &cand[lo..hi] {
-                        let p = k as usize;
-                        let o = p - p0;
-                        let Some(pr) = wall.probe(x[p], r[p]) else {
-                            if tw[o * nw + wi] != 0 {
-                                tw[o * nw + wi] = 0;
-                                wc[o * nw + wi] = WallSlot::default();
-                            }
-                            continue;
-                        };
-                        let slot = &mut wc[o * nw + wi];
-                        if pr.delta > this.cfg.max_overlap_fraction * r[p] && bad.is_none() {
-                            bad = Some((p, pr.delta / r[p]));
-                        }
-                        let a = r[p] - 0.5 * pr.delta;
-                        let xc = x[p] - pr.normal * a;
-                        let vc = v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
-                        let par = this
-                            .table
-                            .get(this.species[p] as usize, this.wall_species[wi] as usize);
-                        let input = ContactInput::<D> {
-                            n: pr.normal,
-                            delta: pr.delta,
-                            vc,
-                            mstar: 1.0 / this.inv_m[p],
-                            rstar: r[p],
-                        };
-                        let out = contact_force::<D, HERTZ>(
-                            par,
-                            this.cfg.contact.limit_force,
-                            this.cfg.dt,
-                            &input,
-                            &mut slot.hist,
-                        );
-                        fc[o] += out.force;
-                        tc[o] += D::cross_vv(pr.normal, out.ft) * (-a);
-                        slot.force = out.force;
-                        slot.flags = 1 | ((out.sliding as u8) << 1);
-                        tw[o * nw + wi] = 1;
+        let len = fb.len();
+        let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
+        for (wi, wall) in self.walls.iter().enumerate() {
+            let cand = &self.wall_cand[wi];
+            let lo = cand.partition_point(|&k| (k as usize) < p0);
+            let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
+            for &k in &cand[lo..hi] {
+                let p = k as usize;
+                let o = p - p0;
+                let Some(pr) = wall.probe(x[p], r[p]) else {
+                    if tw[o * nw + wi] != 0 {
+                        tw[o * nw + wi] = 0;
+                        wc[o * nw + wi] = WallSlot::default();
                     }
+                    continue;
+                };
+                let slot = &mut wc[o * nw + wi];
+                if pr.delta > self.cfg.max_overlap_fraction * r[p] && bad.is_none() {
+                    *bad = Some((p, pr.delta / r[p]));
                 }
-                bad
-            })
-            .reduce(|| None, |a, b| a.or(b));
-        self.f = f;
-        self.t = t;
-        self.wall_slots = slots;
-        self.wall_touch = touch;
-        bad
+                let a = r[p] - 0.5 * pr.delta;
+                let xc = x[p] - pr.normal * a;
+                let vc = v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
+                let par = self.table.get(self.species[p] as usize, self.wall_species[wi] as usize);
+                let input = ContactInput::<D> { n: pr.normal, delta: pr.delta, vc, mstar: 1.0 / self.inv_m[p], rstar: r[p] };
+                let out = contact_force::<D, HERTZ>(par, self.cfg.contact.limit_force, self.cfg.dt, &input, &mut slot.hist);
+                fb[o] += out.force;
+                tb[o] += D::cross_vv(pr.normal, out.ft) * (-a);
+                slot.force = out.force;
+                slot.flags = 1 | ((out.sliding as u8) << 1);
+                tw[o * nw + wi] = 1;
+            }
+        }
     }
 
     /// Move walls (servo, meshes) — called by drivers between steps.
