@@ -232,6 +232,12 @@ pub struct World<D: Dim> {
     pub(crate) rec_force: Vec<D::V>,
     record: bool,
     rec_valid: bool,
+    /// The second half kick of the last step has not been applied to `v`, `w`
+    /// yet: it is done at the start of the next step's drift pass (one pass
+    /// over the particles less per step). Readers see the kicked values
+    /// through [`World::vel`] and [`World::spin`], computed with the same
+    /// operations, so nothing observable changes.
+    kick_pending: bool,
     pub(crate) plan: BlockPlan,
     pub(crate) wall_slots: Vec<WallSlot<D>>,
     /// 1 where (particle, wall) touched at the last evaluation: a compact copy
@@ -298,6 +304,7 @@ impl<D: Dim> World<D> {
             rec_force: vec![],
             record: true,
             rec_valid: false,
+            kick_pending: false,
             plan: BlockPlan::default(),
             wall_slots: vec![],
             wall_touch: vec![],
@@ -331,7 +338,56 @@ impl<D: Dim> World<D> {
     pub fn dt(&self) -> f64 {
         self.cfg.dt
     }
+    /// Velocity of storage index `k` at the current time.
+    #[inline]
+    fn vel(&self, k: usize) -> D::V {
+        if self.kick_pending {
+            self.v[k] + (self.f[k] * self.inv_m[k] + self.cfg.gravity) * (0.5 * self.cfg.dt)
+        } else {
+            self.v[k]
+        }
+    }
+
+    /// Angular velocity of storage index `k` at the current time.
+    #[inline]
+    fn spin(&self, k: usize) -> D::A {
+        if self.kick_pending {
+            self.w[k] + self.t[k] * (self.inv_i[k] * (0.5 * self.cfg.dt))
+        } else {
+            self.w[k]
+        }
+    }
+
+    /// Apply a pending half kick (before anything changes dt, forces or particles).
+    fn flush_kick(&mut self) {
+        if !self.kick_pending {
+            return;
+        }
+        let half = 0.5 * self.cfg.dt;
+        let g = self.cfg.gravity;
+        let (v, w, f, t, inv_m, inv_i) = (
+            &mut self.v,
+            &mut self.w,
+            &self.f,
+            &self.t,
+            &self.inv_m,
+            &self.inv_i,
+        );
+        v.par_chunks_mut(CHUNK)
+            .zip(w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (vc, wc))| {
+                for o in 0..vc.len() {
+                    let k = c * CHUNK + o;
+                    vc[o] += (f[k] * inv_m[k] + g) * half;
+                    wc[o] += t[k] * (inv_i[k] * half);
+                }
+            });
+        self.kick_pending = false;
+    }
+
     pub fn set_dt(&mut self, dt: f64) {
+        self.flush_kick();
         self.cfg.dt = dt;
     }
     /// Verlet-list pairs (touching or not) and the fraction of them that cross
@@ -370,6 +426,7 @@ impl<D: Dim> World<D> {
     }
 
     pub fn add_particle(&mut self, p: ParticleInit<D>) {
+        self.flush_kick();
         let mat = self.materials[p.species as usize];
         let m = self.cfg.mass_model.mass(mat.density, p.radius);
         let inertia = self.cfg.mass_model.inertia(m, p.radius);
@@ -391,6 +448,7 @@ impl<D: Dim> World<D> {
 
     /// Add a wall made of `species` (its row in the pair table).
     pub fn add_wall(&mut self, wall: Box<dyn Wall<D>>, species: u32) {
+        self.flush_kick();
         self.walls.push(wall);
         self.wall_species.push(species);
         self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
@@ -416,6 +474,7 @@ impl<D: Dim> World<D> {
 
     /// Zero all velocities (e.g. between settling and a production run).
     pub fn freeze(&mut self) {
+        self.kick_pending = false;
         for k in 0..self.len() {
             self.v[k] = D::V::zero();
             self.w[k] = D::A::zero();
@@ -424,6 +483,7 @@ impl<D: Dim> World<D> {
 
     /// Remove particles for which `keep` is false (e.g. ones that escaped).
     pub fn retain(&mut self, keep: impl Fn(u64, [f64; 3]) -> bool) {
+        self.flush_kick();
         let sel: Vec<usize> = (0..self.len())
             .filter(|&k| keep(self.id[k], self.x[k].to3()))
             .collect();
@@ -675,6 +735,7 @@ impl<D: Dim> World<D> {
     /// (called by [`World::step`]; call it before reading contacts at t = 0).
     pub fn prepare(&mut self) -> Result<(), DemError> {
         if self.need_rebuild {
+            self.flush_kick();
             self.rebuild();
             self.compute_forces()?;
         }
@@ -723,7 +784,9 @@ impl<D: Dim> World<D> {
         let half = 0.5 * dt;
         let g = self.cfg.gravity;
         let skin_half2 = 0.25 * self.skin * self.skin;
-        // 1. half kick + drift
+        // 1. (the previous step's pending second half kick, then) half kick + drift
+        let pending = self.kick_pending;
+        self.kick_pending = false;
         let (x, v, w, f, t) = (&mut self.x, &mut self.v, &mut self.w, &self.f, &self.t);
         let (inv_m, inv_i, x_ref) = (&self.inv_m, &self.inv_i, &self.x_ref);
         let (moved, bad): (f64, Option<usize>) = x
@@ -737,6 +800,10 @@ impl<D: Dim> World<D> {
                 let mut bad = None;
                 for o in 0..xc.len() {
                     let k = base + o;
+                    if pending {
+                        vc[o] += (f[k] * inv_m[k] + g) * half;
+                        wc[o] += t[k] * (inv_i[k] * half);
+                    }
                     vc[o] += (f[k] * inv_m[k] + g) * half;
                     wc[o] += t[k] * (inv_i[k] * half);
                     xc[o] += vc[o] * dt;
@@ -762,20 +829,8 @@ impl<D: Dim> World<D> {
             self.rebuild();
         }
         self.compute_forces()?;
-        // 4. second half kick
-        let (v, w, f, t) = (&mut self.v, &mut self.w, &self.f, &self.t);
-        let (inv_m, inv_i) = (&self.inv_m, &self.inv_i);
-        v.par_chunks_mut(CHUNK)
-            .zip(w.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (vc, wc))| {
-                let base = c * CHUNK;
-                for o in 0..vc.len() {
-                    let k = base + o;
-                    vc[o] += (f[k] * inv_m[k] + g) * half;
-                    wc[o] += t[k] * (inv_i[k] * half);
-                }
-            });
+        // 4. second half kick: deferred to the next drift pass (see `kick_pending`)
+        self.kick_pending = true;
         Ok(())
     }
 
@@ -800,10 +855,16 @@ impl<D: Dim> World<D> {
     fn compute_forces_law<const HERTZ: bool>(&mut self) -> Result<(), DemError> {
         let (pair_bad, wall_bad) = self.pair_forces::<HERTZ>();
         if let Some((i, frac)) = pair_bad {
-            return Err(self.blow_up(i, format!("overlap of {:.1} % of the smaller radius", 100.0 * frac)));
+            return Err(self.blow_up(
+                i,
+                format!("overlap of {:.1} % of the smaller radius", 100.0 * frac),
+            ));
         }
         if let Some((p, frac)) = wall_bad {
-            return Err(self.blow_up(p, format!("wall overlap of {:.1} % of the radius", 100.0 * frac)));
+            return Err(self.blow_up(
+                p,
+                format!("wall overlap of {:.1} % of the radius", 100.0 * frac),
+            ));
         }
         Ok(())
     }
@@ -1041,7 +1102,10 @@ impl<D: Dim> World<D> {
         let wb: Vec<usize> = (0..kb.len()).map(|b| (b * block).min(n) * nw).collect();
         let rf_r = &remote_force;
         let recs: Vec<Option<&mut [D::V]>> = if record {
-            split_blocks(&mut rec_force, kb).into_iter().map(Some).collect()
+            split_blocks(&mut rec_force, kb)
+                .into_iter()
+                .map(Some)
+                .collect()
         } else {
             (0..kb.len() - 1).map(|_| None).collect()
         };
@@ -1050,7 +1114,11 @@ impl<D: Dim> World<D> {
             .zip(split_blocks(&mut flags, kb))
             .zip(recs)
             .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
-            .zip(split_blocks(&mut wall_slots, &wb).into_par_iter().zip(split_blocks(&mut wall_touch, &wb)))
+            .zip(
+                split_blocks(&mut wall_slots, &wb)
+                    .into_par_iter()
+                    .zip(split_blocks(&mut wall_touch, &wb)),
+            )
             .enumerate()
             .map(|(b, ((((hb, flb), rec), (fb, tb)), (wsb, wtb)))| {
                 let mut bad = None;
@@ -1058,7 +1126,8 @@ impl<D: Dim> World<D> {
                 let (i0, i1) = (b * block, ((b + 1) * block).min(n));
                 fb.iter_mut().for_each(|v| *v = D::V::zero());
                 tb.iter_mut().for_each(|v| *v = D::A::zero());
-                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]] {
+                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
+                {
                     let pf = &rf_r[ri as usize];
                     if pf.touching {
                         fb[po as usize] -= pf.force;
@@ -1095,7 +1164,15 @@ impl<D: Dim> World<D> {
     /// forces and torques after the pair sums (walls outer, particles inner:
     /// each particle adds its wall forces in wall order).
     #[allow(clippy::too_many_arguments)]
-    fn walls_range<const HERTZ: bool>(&self, p0: usize, fb: &mut [D::V], tb: &mut [D::A], wc: &mut [WallSlot<D>], tw: &mut [u8], bad: &mut Option<(usize, f64)>) {
+    fn walls_range<const HERTZ: bool>(
+        &self,
+        p0: usize,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        wc: &mut [WallSlot<D>],
+        tw: &mut [u8],
+        bad: &mut Option<(usize, f64)>,
+    ) {
         let nw = self.walls.len();
         let len = fb.len();
         let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
@@ -1120,9 +1197,23 @@ impl<D: Dim> World<D> {
                 let a = r[p] - 0.5 * pr.delta;
                 let xc = x[p] - pr.normal * a;
                 let vc = v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
-                let par = self.table.get(self.species[p] as usize, self.wall_species[wi] as usize);
-                let input = ContactInput::<D> { n: pr.normal, delta: pr.delta, vc, mstar: 1.0 / self.inv_m[p], rstar: r[p] };
-                let out = contact_force::<D, HERTZ>(par, self.cfg.contact.limit_force, self.cfg.dt, &input, &mut slot.hist);
+                let par = self
+                    .table
+                    .get(self.species[p] as usize, self.wall_species[wi] as usize);
+                let input = ContactInput::<D> {
+                    n: pr.normal,
+                    delta: pr.delta,
+                    vc,
+                    mstar: 1.0 / self.inv_m[p],
+                    rstar: r[p],
+                };
+                let out = contact_force::<D, HERTZ>(
+                    par,
+                    self.cfg.contact.limit_force,
+                    self.cfg.dt,
+                    &input,
+                    &mut slot.hist,
+                );
                 fb[o] += out.force;
                 tb[o] += D::cross_vv(pr.normal, out.ft) * (-a);
                 slot.force = out.force;
@@ -1154,8 +1245,8 @@ impl<D: Dim> World<D> {
             .map(|k| ParticleState {
                 id: self.id[k],
                 position: self.x[k].to3(),
-                velocity: self.v[k].to3(),
-                omega: self.w[k].to3(),
+                velocity: self.vel(k).to3(),
+                omega: self.spin(k).to3(),
                 radius: self.r[k],
                 species: self.species[k],
                 tag: self.tag[k],
@@ -1239,18 +1330,22 @@ impl<D: Dim> World<D> {
     /// Translational + rotational kinetic energy (fixed-order sum).
     pub fn kinetic_energy(&self) -> f64 {
         fixed_sum(self.len(), 0.0, |k| {
-            0.5 * self.v[k].norm2() / self.inv_m[k] + 0.5 * self.w[k].norm2() / self.inv_i[k]
+            0.5 * self.vel(k).norm2() / self.inv_m[k] + 0.5 * self.spin(k).norm2() / self.inv_i[k]
         })
     }
 
     /// Translational kinetic energy only.
     pub fn translational_energy(&self) -> f64 {
-        fixed_sum(self.len(), 0.0, |k| 0.5 * self.v[k].norm2() / self.inv_m[k])
+        fixed_sum(self.len(), 0.0, |k| {
+            0.5 * self.vel(k).norm2() / self.inv_m[k]
+        })
     }
 
     /// Largest particle speed.
     pub fn max_speed(&self) -> f64 {
-        self.v.iter().map(|v| v.norm()).fold(0.0, f64::max)
+        (0..self.len())
+            .map(|k| self.vel(k).norm())
+            .fold(0.0, f64::max)
     }
 
     /// Elastic energy stored in the normal springs of touching pairs, for the
@@ -1300,15 +1395,15 @@ impl<D: Dim> World<D> {
     /// Total linear momentum.
     pub fn momentum(&self) -> D::V {
         fixed_sum(self.len(), D::V::zero(), |k| {
-            self.v[k] * (1.0 / self.inv_m[k])
+            self.vel(k) * (1.0 / self.inv_m[k])
         })
     }
 
     /// Total angular momentum about the origin (orbital + spin).
     pub fn angular_momentum(&self) -> D::A {
         fixed_sum(self.len(), D::A::zero(), |k| {
-            D::cross_vv(self.x[k], self.v[k] * (1.0 / self.inv_m[k]))
-                + self.w[k] * (1.0 / self.inv_i[k])
+            D::cross_vv(self.x[k], self.vel(k) * (1.0 / self.inv_m[k]))
+                + self.spin(k) * (1.0 / self.inv_i[k])
         })
     }
 
@@ -1321,8 +1416,8 @@ impl<D: Dim> World<D> {
             for c in self.x[k]
                 .to3()
                 .into_iter()
-                .chain(self.v[k].to3())
-                .chain(self.w[k].to3())
+                .chain(self.vel(k).to3())
+                .chain(self.spin(k).to3())
             {
                 b.extend_from_slice(&c.to_le_bytes());
             }
