@@ -49,6 +49,44 @@ fn hertz_theory(mstar: f64, rstar: f64, estar: f64, v: f64) -> HertzImpact {
     }
 }
 
+/// Measured (max overlap, max force, duration) within 1 % of Hertz theory,
+/// and the theory itself equal to the reference's tabulated values.
+fn assert_hertz_impact(measured: (f64, f64, f64), th: &HertzImpact, tabulated: (f64, f64, f64)) {
+    let (dmax, fmax, tc) = measured;
+    assert!(
+        (th.dmax / tabulated.0 - 1.0).abs() < 2e-3
+            && (th.fmax / tabulated.1 - 1.0).abs() < 2e-3
+            && (th.tc / tabulated.2 - 1.0).abs() < 2e-3,
+        "theory {:?} vs table {tabulated:?}",
+        (th.dmax, th.fmax, th.tc)
+    );
+    assert!(
+        (dmax / th.dmax - 1.0).abs() < 0.01,
+        "dmax {dmax} vs {}",
+        th.dmax
+    );
+    assert!(
+        (fmax / th.fmax - 1.0).abs() < 0.01,
+        "fmax {fmax} vs {}",
+        th.fmax
+    );
+    assert!((tc / th.tc - 1.0).abs() < 0.01, "tc {tc} vs {}", th.tc);
+}
+
+/// Step until the (single) contact has begun and ended.
+fn through_one_contact<D: Dim>(w: &mut World<D>, max_steps: usize) {
+    let mut touched = false;
+    for _ in 0..max_steps {
+        w.step().unwrap();
+        let c = !w.contacts().is_empty();
+        touched |= c;
+        if touched && !c {
+            return;
+        }
+    }
+    panic!("contact did not begin and end within {max_steps} steps (touched: {touched})");
+}
+
 /// Track max overlap, max normal force and contact duration of a head-on impact.
 fn measure_impact<D: Dim>(w: &mut World<D>, max_steps: usize) -> (f64, f64, f64) {
     let (mut dmax, mut fmax) = (0.0f64, 0.0f64);
@@ -106,25 +144,12 @@ fn chung_ooi_1_hertz_sphere_sphere() {
         0,
     ));
     let m = w.mass(0);
-    let (dmax, fmax, tc) = measure_impact(&mut w, 100_000);
     let th = hertz_theory(m / 2.0, r / 2.0, 48e9 / (2.0 * (1.0 - 0.04)), 20.0);
-    // the tabulated values of the reference
-    assert!(
-        (th.dmax / 274.1e-6 - 1.0).abs() < 1e-3
-            && (th.fmax / 10.70e3 - 1.0).abs() < 2e-3
-            && (th.tc / 40.3e-6 - 1.0).abs() < 2e-3
+    assert_hertz_impact(
+        measure_impact(&mut w, 100_000),
+        &th,
+        (274.1e-6, 10.70e3, 40.3e-6),
     );
-    assert!(
-        (dmax / th.dmax - 1.0).abs() < 0.01,
-        "dmax {dmax} vs {}",
-        th.dmax
-    );
-    assert!(
-        (fmax / th.fmax - 1.0).abs() < 0.01,
-        "fmax {fmax} vs {}",
-        th.fmax
-    );
-    assert!((tc / th.tc - 1.0).abs() < 0.01, "tc {tc} vs {}", th.tc);
 }
 
 #[test]
@@ -161,24 +186,12 @@ fn chung_ooi_2_hertz_sphere_rigid_plane() {
         0,
     ));
     let m = w.mass(0);
-    let (dmax, fmax, tc) = measure_impact(&mut w, 100_000);
     let th = hertz_theory(m, r, 70e9 / (1.0 - 0.09), 0.2);
-    assert!(
-        (th.dmax / 49.7e-6 - 1.0).abs() < 2e-3
-            && (th.fmax / 11.37e3 - 1.0).abs() < 2e-3
-            && (th.tc / 732e-6 - 1.0).abs() < 2e-3
+    assert_hertz_impact(
+        measure_impact(&mut w, 100_000),
+        &th,
+        (49.7e-6, 11.37e3, 732e-6),
     );
-    assert!(
-        (dmax / th.dmax - 1.0).abs() < 0.01,
-        "dmax {dmax} vs {}",
-        th.dmax
-    );
-    assert!(
-        (fmax / th.fmax - 1.0).abs() < 0.01,
-        "fmax {fmax} vs {}",
-        th.fmax
-    );
-    assert!((tc / th.tc - 1.0).abs() < 0.01, "tc {tc} vs {}", th.tc);
 }
 
 /// Head-on binary collision; returns the measured restitution.
@@ -211,16 +224,7 @@ fn binary_restitution(law: LawKind, e: f64) -> f64 {
     let v = if law == LawKind::Linear { 0.2 } else { 1.5 };
     w.add_particle(particle(0, v3(-r - 1e-5, 0.0, 0.0), v3(v, 0.0, 0.0), r, 0));
     w.add_particle(particle(1, v3(r + 1e-5, 0.0, 0.0), v3(-v, 0.0, 0.0), r, 0));
-    let mut touched = false;
-    for _ in 0..1_000_000 {
-        w.step().unwrap();
-        let c = !w.contacts().is_empty();
-        touched |= c;
-        if touched && !c {
-            break;
-        }
-    }
-    assert!(touched);
+    through_one_contact(&mut w, 1_000_000);
     let ps = w.particles();
     (ps[1].velocity[0] - ps[0].velocity[0]) / (2.0 * v)
 }
@@ -267,15 +271,7 @@ fn chung_ooi_4_oblique_impact_gross_sliding() {
         );
         let (vt, vn) = (vmag * th.sin(), vmag * th.cos());
         w.add_particle(particle(0, v3(0.0, 0.0, r + 1e-8), v3(vt, 0.0, -vn), r, 0));
-        let mut touched = false;
-        for _ in 0..200_000 {
-            w.step().unwrap();
-            let c = !w.contacts().is_empty();
-            touched |= c;
-            if touched && !c {
-                break;
-            }
-        }
+        through_one_contact(&mut w, 200_000);
         let p = w.particles()[0];
         let et = p.velocity[0] / vt;
         // contact-point tangential velocity: v + ω × (−R ẑ), x component v_x − ω_y R

@@ -43,18 +43,18 @@ pub struct TaskStatus {
     pub parts: Option<KeyParts>,
 }
 
-/// Output hashes of a task's dependencies, or the first dependency whose
-/// outputs are not known yet.
-fn input_hashes(
+/// Output hashes of a task's dependencies (keyed `task:name`) and the inputs
+/// to hand to the stage, or the first dependency whose outputs are not known.
+fn input_hashes<'a>(
     task: &Task,
-    outputs: &[Option<BTreeMap<String, String>>],
     plan: &Plan,
+    outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
 ) -> Result<(BTreeMap<String, String>, Vec<Input>), String> {
     let mut keys = BTreeMap::new();
     let mut inputs = vec![];
     for &d in &task.deps {
         let dt = &plan.tasks[d];
-        let Some(outs) = &outputs[d] else {
+        let Some(outs) = outputs(d) else {
             return Err(dt.id.clone());
         };
         for (name, h) in outs {
@@ -87,7 +87,7 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
     let mut out = vec![];
     for (k, t) in plan.tasks.iter().enumerate() {
         let last = cache.last(&t.id);
-        let (state, reason, key, parts) = match input_hashes(t, &outputs, plan) {
+        let (state, reason, key, parts) = match input_hashes(t, plan, |d| outputs[d].as_ref()) {
             Err(up) => {
                 let st = if last.is_some() {
                     State::Stale
@@ -483,22 +483,15 @@ impl Executor for LocalExecutor {
                         };
                         let t = &plan.tasks[k];
                         // inputs: the outputs of the (done) dependencies
-                        let mut ins = BTreeMap::new();
-                        let mut inputs = vec![];
-                        for &d in &t.deps {
-                            if let Slot::Done(o) = &g.slots[d] {
-                                let dt = &plan.tasks[d];
-                                for (name, h) in o {
-                                    ins.insert(format!("{}:{name}", dt.id), h.clone());
-                                    inputs.push(Input {
-                                        task: dt.id.clone(),
-                                        name: name.clone(),
-                                        path: PathBuf::new(),
-                                        params: dt.params.clone(),
-                                    });
-                                }
+                        let slots = &g.slots;
+                        let (ins, inputs) = input_hashes(t, plan, |d| {
+                            if let Slot::Done(o) = &slots[d] {
+                                Some(o)
+                            } else {
+                                None
                             }
-                        }
+                        })
+                        .expect("dependencies are done");
                         g.slots[k] = Slot::Running;
                         g.running += 1;
                         let waiting = g.ready.len();

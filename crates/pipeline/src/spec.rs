@@ -132,9 +132,7 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
         if let Some(d) = m.str_opt("default_profile", &mut p) {
             if !profiles.iter().any(|x| x == d) {
                 let names: Vec<&str> = profiles.iter().map(|s| s.as_str()).collect();
-                let hint = yamlcheck::suggest(d, &names)
-                    .map(|c| format!("; did you mean `{c}`?"))
-                    .unwrap_or_default();
+                let hint = yamlcheck::did_you_mean(d, &names);
                 p.node(
                     m.get("default_profile").unwrap(),
                     "default_profile",
@@ -225,9 +223,7 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
             for (k, v) in lm.entries() {
                 let kp = format!("{path}.{key}.{}", k.name);
                 let Some(decl) = decls.iter().find(|d| d.name == k.name) else {
-                    let hint = yamlcheck::suggest(&k.name, &names)
-                        .map(|c| format!("; did you mean `{c}`?"))
-                        .unwrap_or_default();
+                    let hint = yamlcheck::did_you_mean(&k.name, &names);
                     p.at(
                         k.line,
                         k.col,
@@ -356,9 +352,7 @@ fn load_experiment(
     let study = match m.str("study", &mut p) {
         Some(s) if study_names.contains(&s) => s.to_string(),
         Some(s) => {
-            let hint = yamlcheck::suggest(s, &study_names)
-                .map(|c| format!("; did you mean `{c}`?"))
-                .unwrap_or_default();
+            let hint = yamlcheck::did_you_mean(s, &study_names);
             p.node(
                 m.get("study").unwrap(),
                 "study",
@@ -435,9 +429,7 @@ fn load_experiment(
             for (k, v) in pm.entries() {
                 let kp = format!("profiles.{}", k.name);
                 if !pnames.contains(&k.name.as_str()) {
-                    let hint = yamlcheck::suggest(&k.name, &pnames)
-                        .map(|c| format!("; did you mean `{c}`?"))
-                        .unwrap_or_default();
+                    let hint = yamlcheck::did_you_mean(&k.name, &pnames);
                     p.at(
                         k.line,
                         k.col,
@@ -462,9 +454,7 @@ fn load_experiment(
                                 .map(|d| d.name.as_str())
                                 .chain(["grid"])
                                 .collect();
-                            let hint = yamlcheck::suggest(&pk.name, &names)
-                                .map(|c| format!("; did you mean `{c}`?"))
-                                .unwrap_or_default();
+                            let hint = yamlcheck::did_you_mean(&pk.name, &names);
                             p.at(
                                 pk.line,
                                 pk.col,
@@ -509,9 +499,7 @@ fn load_experiment(
                             v.push(s.to_string())
                         }
                         Some(s) => {
-                            let hint = yamlcheck::suggest(s, &known_stages)
-                                .map(|c| format!("; did you mean `{c}`?"))
-                                .unwrap_or_default();
+                            let hint = yamlcheck::did_you_mean(s, &known_stages);
                             p.node(
                                 it,
                                 &format!("stages[{k}]"),

@@ -41,6 +41,24 @@ fn profile_of(l: &Loaded, p: Option<String>) -> Result<String> {
     Ok(p)
 }
 
+/// Load the pipeline, plan `profile` and open the store, then call `f`;
+/// spec errors are printed and become exit code 2.
+fn with_plan(
+    file: &Path,
+    profile: Option<String>,
+    f: impl FnOnce(&Loaded, &pipeline::Plan, &Cache) -> Result<i32>,
+) -> Result<i32> {
+    let l = match load(file)? {
+        Ok(l) => l,
+        Err(code) => return Ok(code),
+    };
+    let profile = profile_of(&l, profile)?;
+    let mut holder = vec![];
+    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
+    let cache = Cache::open(&l.spec.root).context("opening .repro/")?;
+    f(&l, &plan, &cache)
+}
+
 /// indicatif on a terminal (overall bar + one line per running task), plain
 /// one-line logs otherwise.
 struct Progress {
@@ -220,15 +238,11 @@ pub fn run(
 }
 
 pub fn status(file: &Path, profile: Option<String>, json: bool) -> Result<i32> {
-    let l = match load(file)? {
-        Ok(l) => l,
-        Err(code) => return Ok(code),
-    };
-    let profile = profile_of(&l, profile)?;
-    let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
-    let cache = Cache::open(&l.spec.root)?;
-    let st = pipeline::status(&plan, &cache);
+    with_plan(file, profile, |_, plan, cache| status_of(plan, cache, json))
+}
+
+fn status_of(plan: &pipeline::Plan, cache: &Cache, json: bool) -> Result<i32> {
+    let st = pipeline::status(plan, cache);
     if json {
         let v: Vec<serde_json::Value> = st.iter().map(|s| serde_json::json!({"id": s.id, "stage": s.stage, "state": s.state.as_str(), "reason": s.reason})).collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -250,21 +264,19 @@ pub fn status(file: &Path, profile: Option<String>, json: bool) -> Result<i32> {
 }
 
 pub fn explain(file: &Path, profile: Option<String>, task: &str) -> Result<i32> {
-    let l = match load(file)? {
-        Ok(l) => l,
-        Err(code) => return Ok(code),
-    };
-    let profile = profile_of(&l, profile)?;
-    let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
-    let cache = Cache::open(&l.spec.root)?;
-    let st = pipeline::status(&plan, &cache);
+    with_plan(file, profile, |_, plan, cache| {
+        explain_of(plan, cache, task)
+    })
+}
+
+fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
+    let st = pipeline::status(plan, cache);
     let Some(s) = st.iter().find(|s| s.id == task) else {
         let ids: Vec<&str> = st.iter().map(|s| s.id.as_str()).collect();
         let hint = yamlcheck::suggest(task, &ids)
             .map(|c| format!(" (did you mean {c}?)"))
             .unwrap_or_default();
-        bail!("no task {task} in profile {profile}{hint}");
+        bail!("no task {task} in profile {}{hint}", plan.profile);
     };
     println!(
         "task   {}\nstage  {}\nstate  {}{}",
@@ -343,19 +355,14 @@ pub fn why(file: &Path) -> Result<i32> {
 }
 
 pub fn dag(file: &Path, profile: Option<String>, format: &str) -> Result<i32> {
-    let l = match load(file)? {
-        Ok(l) => l,
-        Err(code) => return Ok(code),
-    };
-    let profile = profile_of(&l, profile)?;
-    let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
-    match format {
-        "dot" => print!("{}", plan.dot()),
-        "mermaid" => print!("{}", plan.mermaid()),
-        other => bail!("unknown format {other} (dot, mermaid)"),
-    }
-    Ok(0)
+    with_plan(file, profile, |_, plan, _| {
+        match format {
+            "dot" => print!("{}", plan.dot()),
+            "mermaid" => print!("{}", plan.mermaid()),
+            other => bail!("unknown format {other} (dot, mermaid)"),
+        }
+        Ok(0)
+    })
 }
 
 pub fn verify(file: &Path, profile: Option<String>, rerun: usize) -> Result<i32> {

@@ -391,9 +391,7 @@ fn material_ref(n: &Node, path: &str, names: &[&str], p: &mut Problems) -> Optio
     match n.as_str() {
         Some(s) if names.contains(&s) => Some(s.to_string()),
         Some(s) => {
-            let hint = yamlcheck::suggest(s, names)
-                .map(|c| format!("; did you mean `{c}`?"))
-                .unwrap_or_default();
+            let hint = yamlcheck::did_you_mean(s, names);
             p.node(
                 n,
                 path,

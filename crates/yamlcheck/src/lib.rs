@@ -13,4 +13,4 @@ mod node;
 mod reader;
 
 pub use node::{Key, Node, Value, parse};
-pub use reader::{Map, Problem, Problems, suggest};
+pub use reader::{Map, Problem, Problems, did_you_mean, suggest};

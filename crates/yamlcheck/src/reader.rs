@@ -124,6 +124,13 @@ pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
         .map(|(_, c)| c)
 }
 
+/// `"; did you mean `x`?"` for a likely typo of one of `candidates`, else `""`.
+pub fn did_you_mean(word: &str, candidates: &[&str]) -> String {
+    suggest(word, candidates)
+        .map(|c| format!("; did you mean `{c}`?"))
+        .unwrap_or_default()
+}
+
 /// A mapping being read: remembers which keys were asked for, so that
 /// [`Map::finish`] can report every unknown key with a suggestion.
 pub struct Map<'n> {
@@ -363,9 +370,7 @@ impl<'n> Map<'n> {
             Some(c) => Some(c),
             None => {
                 let n = self.get(key).unwrap();
-                let hint = suggest(s, choices)
-                    .map(|c| format!("; did you mean `{c}`?"))
-                    .unwrap_or_default();
+                let hint = did_you_mean(s, choices);
                 p.node(
                     n,
                     &self.path_of(key),
@@ -431,9 +436,7 @@ impl<'n> Map<'n> {
     pub fn finish(self, p: &mut Problems) {
         for (k, _) in self.entries {
             if !self.known.contains(&k.name.as_str()) {
-                let hint = suggest(&k.name, &self.known)
-                    .map(|c| format!("; did you mean `{c}`?"))
-                    .unwrap_or_default();
+                let hint = did_you_mean(&k.name, &self.known);
                 let mut allowed = self.known.clone();
                 allowed.sort_unstable();
                 p.at(
