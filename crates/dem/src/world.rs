@@ -397,6 +397,27 @@ impl<D: Dim> World<D> {
         (np, self.plan.remote.len() as f64 / np.max(1) as f64)
     }
 
+    /// Number of touching contacts (particles and walls) of every particle at
+    /// the last evaluation, in id order (0 = airborne).
+    pub fn contact_counts(&self) -> Vec<u32> {
+        let n = self.len();
+        let mut c = vec![0u32; n];
+        for i in 0..n {
+            for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
+            {
+                if self.pflags[k] & 1 != 0 {
+                    c[i] += 1;
+                    c[self.nl.j[k] as usize] += 1;
+                }
+            }
+        }
+        let nw = self.walls.len();
+        for (q, &t) in self.wall_touch.iter().enumerate() {
+            c[q / nw.max(1)] += t as u32;
+        }
+        self.by_id().into_iter().map(|k| c[k]).collect()
+    }
+
     /// Touching particle pairs at the last evaluation.
     pub fn touching_pairs(&self) -> usize {
         self.pflags.iter().filter(|&&f| f & 1 != 0).count()

@@ -35,3 +35,53 @@ pub fn walkers_summary_schema() -> TableSchema {
         ],
     }
 }
+
+/// Per-frame statistics written by the kiln simulation.
+pub fn kiln_frame_stats_schema() -> TableSchema {
+    TableSchema {
+        name: "kiln_frame_stats",
+        columns: vec![col("n", F64, "rev"), col("airborne_fraction", F64, "")],
+    }
+}
+
+/// Per-run time series of the kiln analysis.
+pub fn kiln_series_schema() -> TableSchema {
+    TableSchema {
+        name: "kiln_series",
+        columns: vec![
+            col("n", F64, "rev"),
+            col("mean_c", F64, ""),
+            col("M", F64, ""),
+            col("airborne_fraction", F64, ""),
+            col("corotating_fraction", F64, ""),
+        ],
+    }
+}
+
+/// One kiln run's fitted quantities (also one row of the summary).
+pub fn kiln_summary_schema() -> TableSchema {
+    TableSchema {
+        name: "kiln_summary",
+        columns: vec![
+            col("task", Str, ""),
+            col("dim", U64, ""),
+            col("Fr", F64, ""),
+            col("J", F64, ""),
+            col("R_over_r", F64, ""),
+            col("N_p", U64, ""),
+            col("revolutions", F64, "rev"),
+            col("D_over_R2", F64, "1/rev"),
+            col("D_over_R2_stderr", F64, "1/rev"),
+            col("D_over_R2_eq7", F64, "1/rev"),
+            col("D_over_r2", F64, "1/rev"),
+            col("D_star", F64, "m^2/s"),
+            col("mean_c_fit_r2", F64, ""),
+            col("S", F64, "1/rev"),
+            col("S_stderr", F64, "1/rev"),
+            col("M_fit_rms", F64, ""),
+            col("airborne_fraction", F64, ""),
+            col("corotating_fraction", F64, ""),
+            col("regime", Str, ""),
+        ],
+    }
+}

@@ -2,6 +2,7 @@
 //! maps experiment parameters to engine setups and implements its stages
 //! (`pipeline::Stage`); the pipeline never sees physics.
 
+pub mod kiln;
 pub mod walkers;
 
 mod fingerprints {
@@ -32,5 +33,5 @@ pub fn stage_fingerprint(files: &[&str], crates: &[&str]) -> String {
 
 /// Every study of this build, for the pipeline's registry.
 pub fn registry() -> Vec<Box<dyn pipeline::Study>> {
-    vec![Box::new(walkers::RandomWalkers)]
+    vec![Box::new(walkers::RandomWalkers), Box::new(kiln::Kiln)]
 }

@@ -1,0 +1,228 @@
+use analysis::mixing::{
+    Grid1, Grid2, Shape, concentration_profile, diffusion_eq7, diffusion_linear,
+    entropy_mixing_index, mean_concentration, mixing_speed,
+};
+use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
+use store::{Cell, TableWriter, read_table};
+
+pub struct Analyse;
+
+/// Flow regime from the time-averaged airborne fraction and the fraction of
+/// particles co-rotating with the drum (spec A.5, CHOICE thresholds):
+/// centrifuging if ≥ 90 % co-rotate; else rolling below 0.3 % airborne,
+/// rolling/cataracting up to 1 %, cataracting above.
+pub fn classify(
+    airborne: f64,
+    corotating: f64,
+    t_rolling: f64,
+    t_cataracting: f64,
+    t_centrifuging: f64,
+) -> &'static str {
+    if corotating >= t_centrifuging {
+        "centrifuging"
+    } else if airborne < t_rolling {
+        "rolling"
+    } else if airborne < t_cataracting {
+        "rolling/cataracting"
+    } else {
+        "cataracting"
+    }
+}
+
+fn input<'a>(ctx: &'a StageContext, name: &str) -> Result<&'a pipeline::Input, StageError> {
+    ctx.inputs
+        .iter()
+        .find(|i| i.name == name)
+        .ok_or_else(|| StageError::Failed(format!("no input {name}")))
+}
+
+impl Stage for Analyse {
+    fn kind(&self) -> &'static str {
+        "rotary_kiln.analyse"
+    }
+    fn code_fingerprint(&self) -> String {
+        crate::stage_fingerprint(
+            &["kiln/analyse.rs", "kiln/simulate.rs"],
+            &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+        )
+    }
+    fn scope(&self) -> Scope {
+        Scope::PerPoint
+    }
+    fn after(&self) -> &'static [&'static str] {
+        &["simulate"]
+    }
+    fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
+        let p = ctx.params;
+        let s = super::simulate::setup(p)?;
+        let frames = read_table(&input(ctx, "frames.parquet")?.path)?;
+        let stats = read_table(&input(ctx, "frame_stats.parquet")?.path)?;
+        let col = |t: &store::Table, c: &str| {
+            t.f64(c)
+                .ok_or_else(|| StageError::Failed(format!("missing column {c}")))
+        };
+        let (n_col, x, y, z, vy, vz, r, tag) = (
+            col(&frames, "time")?,
+            col(&frames, "x")?,
+            col(&frames, "y")?,
+            col(&frames, "z")?,
+            col(&frames, "vy")?,
+            col(&frames, "vz")?,
+            col(&frames, "radius")?,
+            col(&frames, "tag")?,
+        );
+        let np = frames.rows() / (stats.rows().max(1));
+        let nframes = stats.rows();
+        let shape = if s.dim == 3 {
+            Shape::Sphere
+        } else {
+            Shape::Disk
+        };
+        let cell = p.f64("cell_over_r")? * s.r_mean;
+        let nl = (s.length / cell).floor().max(1.0) as usize;
+        let slices = Grid1 {
+            x0: -s.length / 2.0,
+            dx: s.length / nl as f64,
+            n: nl,
+        };
+        let nt = (2.0 * s.big_r / cell).floor().max(1.0) as usize;
+        let g1 = Grid1 {
+            x0: -s.big_r,
+            dx: 2.0 * s.big_r / nt as f64,
+            n: nt,
+        };
+        let grid = Grid2 { a: g1, b: g1 };
+        let (mut ns, mut cs, mut ms, mut cor) = (vec![], vec![], vec![], vec![]);
+        let air = col(&stats, "airborne_fraction")?;
+        let mut w = TableWriter::create(
+            &ctx.out_dir.join("series.parquet"),
+            store::results::kiln_series_schema(),
+            &[],
+        )?;
+        for f in 0..nframes {
+            let rg = f * np..(f + 1) * np;
+            let n = n_col[rg.start];
+            let red: Vec<bool> = tag[rg.clone()]
+                .iter()
+                .map(|t| (*t as u32) & 1 != 0)
+                .collect();
+            let black: Vec<bool> = tag[rg.clone()]
+                .iter()
+                .map(|t| (*t as u32) & 2 != 0)
+                .collect();
+            let mc = if s.dim == 3 {
+                mean_concentration(
+                    &concentration_profile(
+                        &x[rg.clone()],
+                        &r[rg.clone()],
+                        &red,
+                        &slices,
+                        Shape::Sphere,
+                    ),
+                    &slices,
+                    s.length,
+                )
+            } else {
+                f64::NAN
+            };
+            let m = entropy_mixing_index(
+                &y[rg.clone()],
+                &z[rg.clone()],
+                &r[rg.clone()],
+                &black,
+                &grid,
+                shape,
+            );
+            // co-rotating: orbital rate about the axis within 10 % of Ω
+            let co = rg
+                .clone()
+                .filter(|&k| {
+                    let rho2 = y[k] * y[k] + z[k] * z[k];
+                    rho2 > 0.0 && ((y[k] * vz[k] - z[k] * vy[k]) / rho2 / s.omega - 1.0).abs() < 0.1
+                })
+                .count() as f64
+                / np as f64;
+            w.push(&[
+                Cell::F64(n),
+                Cell::F64(mc),
+                Cell::F64(m),
+                Cell::F64(air[f]),
+                Cell::F64(co),
+            ])?;
+            ns.push(n);
+            cs.push(mc);
+            ms.push(m);
+            cor.push(co);
+        }
+        w.finish()?;
+        let revs = p.f64("revolutions")?;
+        let fail = |e: analysis::FitError| StageError::Failed(e.to_string());
+        // D in m² per revolution; linear fit over n ∈ [1, revs] (spec CHOICE), eq (7) over all n
+        let (d_lin, d_lin_err, lf, d7) = if s.dim == 3 {
+            let sel: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= 1.0).collect();
+            let (a, b): (Vec<f64>, Vec<f64>) = sel.iter().map(|&k| (ns[k], cs[k])).unzip();
+            let (d, de, lf) = diffusion_linear(&a, &b, s.length).map_err(fail)?;
+            let d7 = diffusion_eq7(&ns, &cs, s.length, s.length * s.length).map_err(fail)?;
+            (d, de, lf.r2, d7.value)
+        } else {
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
+        };
+        let sf = mixing_speed(&ns, &ms, 20.0).map_err(fail)?;
+        // regime from the second half of the run
+        let half: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= revs / 2.0).collect();
+        let mean = |v: &[f64]| half.iter().map(|&k| v[k]).sum::<f64>() / half.len().max(1) as f64;
+        let (fa, fc) = (mean(&air), mean(&cor));
+        let regime = classify(
+            fa,
+            fc,
+            p.f64("regime_rolling_below")?,
+            p.f64("regime_cataracting_above")?,
+            p.f64("regime_centrifuging_above")?,
+        );
+        let mut out = TableWriter::create(
+            &ctx.out_dir.join("fit.parquet"),
+            store::results::kiln_summary_schema(),
+            &[],
+        )?;
+        let r2 = s.big_r * s.big_r;
+        out.push(&[
+            Cell::Str(ctx.task_id.to_string()),
+            Cell::U64(s.dim as u64),
+            Cell::F64(p.f64("Fr")?),
+            Cell::F64(p.f64("J")?),
+            Cell::F64(p.f64("R_over_r")?),
+            Cell::U64(np as u64),
+            Cell::F64(revs),
+            Cell::F64(d_lin / r2),
+            Cell::F64(d_lin_err / r2),
+            Cell::F64(d7 / r2),
+            Cell::F64(d7 / (s.r_mean * s.r_mean)),
+            Cell::F64(d7 * s.omega / (2.0 * std::f64::consts::PI)),
+            Cell::F64(lf),
+            Cell::F64(sf.value),
+            Cell::F64(sf.stderr),
+            Cell::F64(sf.rms),
+            Cell::F64(fa),
+            Cell::F64(fc),
+            Cell::Str(regime.to_string()),
+        ])?;
+        out.finish()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::classify;
+
+    #[test]
+    fn regime_thresholds() {
+        assert_eq!(classify(0.001, 0.0, 0.003, 0.01, 0.9), "rolling");
+        assert_eq!(
+            classify(0.005, 0.0, 0.003, 0.01, 0.9),
+            "rolling/cataracting"
+        );
+        assert_eq!(classify(0.05, 0.2, 0.003, 0.01, 0.9), "cataracting");
+        assert_eq!(classify(0.0, 0.95, 0.003, 0.01, 0.9), "centrifuging");
+    }
+}

@@ -1,0 +1,327 @@
+use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
+use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle};
+use dem::{
+    Cylinder, Dim, Dim2, Dim3, ParticleInit, Plane, SurfaceMotion, Vector, World, WorldConfig,
+};
+use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
+use store::{ParticleRow, SimWriter};
+
+pub struct Simulate;
+
+/// Drum and particle setup derived from the parameters.
+pub(crate) struct Setup {
+    pub dim: usize,
+    pub r_mean: f64,
+    pub big_r: f64,
+    pub length: f64,
+    pub n_particles: usize,
+    pub omega: f64,
+    pub kn: f64,
+}
+
+pub(crate) fn setup(p: &pipeline::Params) -> Result<Setup, StageError> {
+    let dim = p.usize("dim")?;
+    let r_mean = p.f64("r_mean")?;
+    let big_r = p.f64("R_over_r")? * r_mean;
+    let length = p.f64("L_over_R")? * big_r;
+    let j = p.f64("J")?;
+    let n_particles = if dim == 3 {
+        // N_p = J (5/9) V_kiln / V_p (the paper's 53,333 J at R/r̄ = 40, L/R = 2)
+        (j * 5.0 / 9.0 * std::f64::consts::PI * big_r * big_r * length
+            / (4.0 / 3.0 * std::f64::consts::PI * r_mean.powi(3)))
+        .round() as usize
+    } else {
+        // N_p = J φ₂D (R/r̄)², φ₂D = 0.78 (spec A.4)
+        (j * p.f64("phi_2d")? * (big_r / r_mean).powi(2)).round() as usize
+    };
+    let g = 9.81;
+    let omega = (p.f64("Fr")? * g / big_r).sqrt();
+    let m_mean = p.f64("density")? * 4.0 / 3.0 * std::f64::consts::PI * r_mean.powi(3);
+    let kn = p.f64("kappa")? * m_mean * g / r_mean;
+    Ok(Setup {
+        dim,
+        r_mean,
+        big_r,
+        length,
+        n_particles,
+        omega,
+        kn,
+    })
+}
+
+fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>, StageError> {
+    let e = p.f64("restitution")?;
+    let ratio = p.f64("kt_over_kn")?;
+    let mut t = PairTable::new(3);
+    // species 0 particles, 1 mantle, 2 end walls
+    t.set(
+        0,
+        0,
+        PairParams::linear(
+            s.kn,
+            ratio * s.kn,
+            e,
+            p.f64("mu_particles")?,
+            TangentialDamping::FromKt,
+        ),
+    );
+    t.set(
+        0,
+        1,
+        PairParams::linear(
+            s.kn,
+            ratio * s.kn,
+            e,
+            p.f64("mu_mantle")?,
+            TangentialDamping::FromKt,
+        ),
+    );
+    t.set(
+        0,
+        2,
+        PairParams::linear(
+            s.kn,
+            ratio * s.kn,
+            e,
+            p.f64("mu_end_walls")?,
+            TangentialDamping::FromKt,
+        ),
+    );
+    let mat = Material {
+        density: p.f64("density")?,
+        youngs_modulus: 1.0,
+        poisson_ratio: 0.0,
+    };
+    let cfg = WorldConfig::<D> {
+        dt: 1.0,
+        gravity: D::vec_from3([0.0, 0.0, -9.81]).clone(),
+        ..Default::default()
+    };
+    let mut cfg = cfg;
+    if D::D == 2 {
+        // the transverse plane: (y, z) of the 3D drum become (x, y) in 2D
+        cfg.gravity = D::vec_from3([0.0, -9.81, 0.0]);
+    }
+    let mut w = World::new(cfg, t, vec![mat, mat, mat]);
+    let axis = D::vec_from3([1.0, 0.0, 0.0]);
+    w.add_wall(Box::new(Cylinder::<D>::new(D::V::zero(), axis, s.big_r)), 1);
+    if D::D == 3 {
+        w.add_wall(
+            Box::new(Plane::<D>::new(
+                D::vec_from3([-s.length / 2.0, 0.0, 0.0]),
+                axis,
+            )),
+            2,
+        );
+        w.add_wall(
+            Box::new(Plane::<D>::new(
+                D::vec_from3([s.length / 2.0, 0.0, 0.0]),
+                axis * -1.0,
+            )),
+            2,
+        );
+    }
+    let dist = SizeDistribution::kiln(s.r_mean, p.f64("std_over_mean")?, p.f64("max_over_min")?);
+    let rmax = dist.r_max();
+    let region = if D::D == 3 {
+        Region::Cylinder {
+            center: [0.0; 3],
+            axis: 0,
+            radius: s.big_r,
+            lo: -s.length / 2.0,
+            hi: s.length / 2.0,
+            max_height: f64::INFINITY,
+        }
+    } else {
+        Region::Cylinder {
+            center: [0.0; 3],
+            axis: 0,
+            radius: s.big_r,
+            lo: f64::NEG_INFINITY,
+            hi: f64::INFINITY,
+            max_height: f64::INFINITY,
+        }
+    };
+    let mut rng = dem::rng::Rng::new(seed);
+    // spec A.3: lattice spacing 2.2 r_max; small drums (smoke/quick) need a
+    // tighter lattice, so the spacing steps down (jitter ≤ the free gap) until it fits
+    let mut sites = vec![];
+    for factor in [p.f64("fill_spacing")?, 2.1, 2.05, 2.02] {
+        let spacing = factor * rmax;
+        let jitter = (0.05 * rmax).min(0.45 * (spacing - 2.0 * rmax));
+        sites = jittered_lattice(
+            &region,
+            &dist,
+            s.n_particles,
+            D::D,
+            spacing,
+            jitter,
+            &mut rng,
+        );
+        if sites.len() >= s.n_particles {
+            break;
+        }
+    }
+    if sites.len() < s.n_particles {
+        return Err(StageError::Failed(format!(
+            "the fill lattice holds only {} of {} particles (J too high for this drum)",
+            sites.len(),
+            s.n_particles
+        )));
+    }
+    for (k, (x, r)) in sites.into_iter().enumerate() {
+        let v = D::vec_from3([rng.normal(), rng.normal(), rng.normal()])
+            * (0.01 * (9.81 * s.r_mean).sqrt());
+        w.add_particle(ParticleInit {
+            id: k as u64,
+            position: D::vec_from3(x),
+            velocity: v,
+            omega: D::A::zero(),
+            radius: r,
+            species: 0,
+            tag: 0,
+        });
+    }
+    let dt = w.critical_dt() / p.f64("dt_factor")?;
+    w.set_dt(dt);
+    w.check_time_step()
+        .map_err(|e| StageError::Failed(e.to_string()))?;
+    Ok(w)
+}
+
+fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
+    let p = ctx.params;
+    let mut w = build::<D>(p, s, ctx.seed)?;
+    let m_mean = p.f64("density")? * 4.0 / 3.0 * std::f64::consts::PI * s.r_mean.powi(3);
+    let gr = 9.81 * s.r_mean;
+    let crit = Settle {
+        ke_per_particle: p.f64("settle_ke")? * m_mean * gr,
+        max_speed: p.f64("settle_speed")? * gr.sqrt(),
+        check_every: 200,
+        max_time: p.f64("settle_max_time")?,
+    };
+    settle(&mut w, &crit).map_err(|e| StageError::Failed(e.to_string()))?;
+    // colour at n = 0: red (bit 0) if x ≥ 0 (3D, along the axis); black (bit 1)
+    // if y ≥ 0 (left/right seen along the axis; in 2D the plane's first axis)
+    let dim = D::D;
+    w.retag(|_, x| {
+        let red = dim == 3 && x[0] >= 0.0;
+        let black = if dim == 3 { x[1] >= 0.0 } else { x[0] >= 0.0 };
+        (red as u32) | ((black as u32) << 1)
+    });
+    let wv = D::angular_about(
+        if D::D == 3 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 0.0, 1.0]
+        },
+        s.omega,
+    );
+    let motion = SurfaceMotion::<D> {
+        center: D::V::zero(),
+        omega: wv,
+        velocity: D::V::zero(),
+    };
+    for k in 0..w.walls().len() {
+        w.wall_mut(k).set_motion(motion);
+    }
+    let revs = p.f64("revolutions")?;
+    let per_rev = p.usize("frames_per_rev")?.max(1);
+    let period = 2.0 * std::f64::consts::PI / s.omega;
+    let steps_per_frame = ((period / per_rev as f64) / w.dt()).round().max(1.0) as u64;
+    let frames = (revs * per_rev as f64).round() as u64;
+    let meta = vec![
+        ("repro.task".to_string(), ctx.task_id.to_string()),
+        ("kiln.omega".to_string(), format!("{:?}", s.omega)),
+        ("kiln.R".to_string(), format!("{:?}", s.big_r)),
+        ("kiln.L".to_string(), format!("{:?}", s.length)),
+        ("kiln.steps_per_frame".into(), steps_per_frame.to_string()),
+        ("kiln.dt".into(), format!("{:?}", w.dt())),
+    ];
+    let mut out = SimWriter::create(ctx.out_dir, false, &meta)?;
+    let mut stats = store::TableWriter::create(
+        &ctx.out_dir.join("frame_stats.parquet"),
+        store::results::kiln_frame_stats_schema(),
+        &[],
+    )?;
+    // frame times are n = frame / per_rev revolutions after the start of rotation
+    let t0 = w.time();
+    let write = |w: &World<D>, out: &mut SimWriter, f: u64| -> Result<(), StageError> {
+        let _ = t0;
+        out.frame(
+            f as f64 / per_rev as f64,
+            w.particles().into_iter().map(|q| {
+                // store 2D in the drum's transverse plane: (y, z) = (x₂ᴰ, y₂ᴰ)
+                let (pos, vel, om) = if dim == 2 {
+                    (
+                        [0.0, q.position[0], q.position[1]],
+                        [0.0, q.velocity[0], q.velocity[1]],
+                        [q.omega[2], 0.0, 0.0],
+                    )
+                } else {
+                    (q.position, q.velocity, q.omega)
+                };
+                ParticleRow {
+                    id: q.id,
+                    position: pos,
+                    velocity: vel,
+                    omega: om,
+                    radius: q.radius,
+                    species: q.species,
+                    tag: q.tag,
+                }
+            }),
+        )?;
+        Ok(())
+    };
+    w.set_record_contacts(false);
+    let airborne = |w: &World<D>| {
+        w.contact_counts().iter().filter(|&&c| c == 0).count() as f64 / w.len().max(1) as f64
+    };
+    write(&w, &mut out, 0)?;
+    stats.push(&[store::Cell::F64(0.0), store::Cell::F64(airborne(&w))])?;
+    for f in 1..=frames {
+        for _ in 0..steps_per_frame {
+            w.step().map_err(|e| StageError::Failed(e.to_string()))?;
+        }
+        write(&w, &mut out, f)?;
+        stats.push(&[
+            store::Cell::F64(f as f64 / per_rev as f64),
+            store::Cell::F64(airborne(&w)),
+        ])?;
+        (ctx.progress)(f as f64 / frames as f64);
+    }
+    out.finish()?;
+    stats.finish()?;
+    Ok(())
+}
+
+impl Stage for Simulate {
+    fn kind(&self) -> &'static str {
+        "rotary_kiln.simulate"
+    }
+    fn code_fingerprint(&self) -> String {
+        crate::stage_fingerprint(
+            &["kiln/simulate.rs"],
+            &[dem::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+        )
+    }
+    fn scope(&self) -> Scope {
+        Scope::PerPoint
+    }
+    fn after(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
+        let s = setup(ctx.params)?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(ctx.threads.max(1))
+            .build()
+            .map_err(|e| StageError::Failed(e.to_string()))?;
+        pool.install(|| match s.dim {
+            2 => run_dim::<Dim2>(ctx, &s),
+            3 => run_dim::<Dim3>(ctx, &s),
+            d => Err(StageError::Failed(format!("dim must be 2 or 3, got {d}"))),
+        })
+    }
+}

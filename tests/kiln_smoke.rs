@@ -1,0 +1,67 @@
+//! The kiln study's machinery on its smoke profile (spec §6.3): both
+//! dimensions run through simulate → analyse → aggregate, ⟨c⟩ decreases, M
+//! increases, D and S are finite and positive, no particle leaves the drum.
+
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn kiln_smoke_profile_runs_and_mixes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = std::env::temp_dir().join(format!("repro-kiln-smoke-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("experiments")).unwrap();
+    std::fs::copy(
+        root.join("experiments/kiln.yaml"),
+        d.join("experiments/kiln.yaml"),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("pipeline.yaml"),
+        "experiments: [experiments/kiln.yaml]\ndefault_profile: smoke\n",
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_repro"))
+        .arg("run")
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = r#"
+import sys, json, glob, math, pyarrow.parquet as pq
+s = pq.read_table(sys.argv[1] + "/results/kiln/summary.parquet").to_pydict()
+assert sorted(s["dim"]) == [2, 3], s["dim"]
+for k in range(2):
+    assert s["S"][k] > 0 and math.isfinite(s["S"][k]), s["S"]
+    if s["dim"][k] == 3:
+        assert s["D_over_R2"][k] > 0 and s["D_over_R2_eq7"][k] > 0, s
+# the per-run series: <c> decreases (3D), M increases, every particle stays inside
+for rec in glob.glob(sys.argv[1] + "/.repro/tasks/*.json"):
+    r = json.load(open(rec))
+    o = lambda name: sys.argv[1] + "/.repro/objects/%s/%s" % (r["outputs"][name][:2], r["outputs"][name])
+    if r["stage"] == "analyse":
+        t = pq.read_table(o("series.parquet")).to_pydict()
+        assert t["M"][-1] > t["M"][0] + 0.1, t["M"]
+        if "dim=3" in r["id"]:
+            assert t["mean_c"][-1] < t["mean_c"][0] - 0.01, t["mean_c"]
+    if r["stage"] == "simulate":
+        f = pq.read_table(o("frames.parquet")).to_pydict()
+        R = float(pq.read_schema(o("frames.parquet")).metadata[b"kiln.R"])
+        for y, z in zip(f["y"], f["z"]):
+            assert y * y + z * z < R * R * 1.0001, (y, z, R)
+print("ok")
+"#;
+    let o = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(&d)
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
