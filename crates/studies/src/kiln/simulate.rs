@@ -275,19 +275,38 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         Ok(())
     };
     w.set_record_contacts(false);
-    let airborne = |w: &World<D>| {
-        w.contact_counts().iter().filter(|&&c| c == 0).count() as f64 / w.len().max(1) as f64
+    // "airborne" = in ballistic flight: no contact for at least the time of a
+    // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); contacts are
+    // sampled 20 times per such interval
+    let t_flight = (4.0 * s.r_mean / 9.81).sqrt();
+    let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
+    let mut last_contact = vec![w.time(); w.len()];
+    let observe = |w: &World<D>, last: &mut [f64]| {
+        for (k, c) in w.contact_counts().into_iter().enumerate() {
+            if c > 0 {
+                last[k] = w.time();
+            }
+        }
+    };
+    let airborne = |w: &World<D>, last: &[f64]| {
+        last.iter().filter(|&&t| w.time() - t >= t_flight).count() as f64 / last.len().max(1) as f64
     };
     write(&w, &mut out, 0)?;
-    stats.push(&[store::Cell::F64(0.0), store::Cell::F64(airborne(&w))])?;
+    stats.push(&[
+        store::Cell::F64(0.0),
+        store::Cell::F64(airborne(&w, &last_contact)),
+    ])?;
     for f in 1..=frames {
-        for _ in 0..steps_per_frame {
+        for st in 1..=steps_per_frame {
             w.step().map_err(|e| StageError::Failed(e.to_string()))?;
+            if st % sample == 0 || st == steps_per_frame {
+                observe(&w, &mut last_contact);
+            }
         }
         write(&w, &mut out, f)?;
         stats.push(&[
             store::Cell::F64(f as f64 / per_rev as f64),
-            store::Cell::F64(airborne(&w)),
+            store::Cell::F64(airborne(&w, &last_contact)),
         ])?;
         (ctx.progress)(f as f64 / frames as f64);
     }
