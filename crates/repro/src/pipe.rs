@@ -161,14 +161,23 @@ pub fn run(
     force: bool,
     dry_run: bool,
 ) -> Result<i32> {
-    let l = match load(file)? {
-        Ok(l) => l,
-        Err(code) => return Ok(code),
-    };
-    let profile = profile_of(&l, profile)?;
-    let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
-    let cache = Cache::open(&l.spec.root).context("opening .repro/")?;
+    with_plan(file, profile, |l, plan, cache| {
+        run_plan(l, plan, cache, jobs, only, keep_going, force, dry_run)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_plan(
+    l: &Loaded,
+    plan: &pipeline::Plan,
+    cache: &Cache,
+    jobs: Option<usize>,
+    only: Option<String>,
+    keep_going: bool,
+    force: bool,
+    dry_run: bool,
+) -> Result<i32> {
+    let profile = &plan.profile;
     if dry_run {
         let st = pipeline::status(&plan, &cache);
         let sel = pipeline::exec::selection(&plan, only.as_deref());

@@ -92,16 +92,18 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
         youngs_modulus: 1.0,
         poisson_ratio: 0.0,
     };
+    // gravity along −z in 3D; the 2D world is the transverse plane, whose
+    // (x, y) are the drum's (y, z), so gravity is along −y there
+    let down = if D::D == 3 {
+        [0.0, 0.0, -9.81]
+    } else {
+        [0.0, -9.81, 0.0]
+    };
     let cfg = WorldConfig::<D> {
         dt: 1.0,
-        gravity: D::vec_from3([0.0, 0.0, -9.81]).clone(),
+        gravity: D::vec_from3(down),
         ..Default::default()
     };
-    let mut cfg = cfg;
-    if D::D == 2 {
-        // the transverse plane: (y, z) of the 3D drum become (x, y) in 2D
-        cfg.gravity = D::vec_from3([0.0, -9.81, 0.0]);
-    }
     let mut w = World::new(cfg, t, vec![mat, mat, mat]);
     let axis = D::vec_from3([1.0, 0.0, 0.0]);
     w.add_wall(Box::new(Cylinder::<D>::new(D::V::zero(), axis, s.big_r)), 1);
@@ -245,9 +247,7 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         &[],
     )?;
     // frame times are n = frame / per_rev revolutions after the start of rotation
-    let t0 = w.time();
     let write = |w: &World<D>, out: &mut SimWriter, f: u64| -> Result<(), StageError> {
-        let _ = t0;
         out.frame(
             f as f64 / per_rev as f64,
             w.particles().into_iter().map(|q| {
