@@ -58,6 +58,12 @@ fn second_run_is_cached_and_a_new_grid_value_runs_only_its_tasks() {
     assert_eq!(last_line(&o), "would_run=5 fresh=8");
     let o = repro(&d).arg("run").output().unwrap();
     assert_eq!(last_line(&o), "ran=5 cached=8 failed=0");
+    // --only + --force: just the matching task runs again, its input comes from the cache
+    let o = repro(&d)
+        .args(["run", "--only", "D=0.002,rep=1/analyse", "--force"])
+        .output()
+        .unwrap();
+    assert_eq!(last_line(&o), "ran=1 cached=1 failed=0");
     // status as JSON: every task fresh
     let o = repro(&d)
         .args(["status", "--format", "json"])

@@ -498,7 +498,11 @@ impl Executor for LocalExecutor {
                         drop(g);
                         let parts = KeyParts::of(t, ins);
                         let key = parts.key();
-                        if !opts.force {
+                        // --force re-runs the selected tasks; with --only, just the matching
+                        // ones (their upstream is used from the cache when fresh)
+                        let forced =
+                            opts.force && opts.only.as_deref().is_none_or(|p| matches(p, &t.id));
+                        if !forced {
                             if let Some(rec) = cache.record(&key) {
                                 let mut g = shared.lock().unwrap();
                                 g.running -= 1;
