@@ -37,7 +37,7 @@ enum Cmd {
         /// Keep running everything that does not depend on a failed task.
         #[arg(long)]
         keep_going: bool,
-        /// Re-run tasks even when cached.
+        /// Re-run tasks even when cached (with --only: just the matching ones).
         #[arg(long)]
         force: bool,
         /// Print what would run and why, run nothing.
