@@ -50,6 +50,24 @@ pub fn linear_fit(x: &[f64], y: &[f64]) -> Result<LineFit, FitError> {
     })
 }
 
+/// Exponent β of y = a x^β from a linear fit of ln y against ln x (positive
+/// x and y only); returns (β, its standard error, R²).
+pub fn power_law_exponent(x: &[f64], y: &[f64]) -> Result<(f64, f64, f64), FitError> {
+    let (lx, ly): (Vec<f64>, Vec<f64>) = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| **a > 0.0 && **b > 0.0)
+        .map(|(a, b)| (a.ln(), b.ln()))
+        .unzip();
+    if lx.len() == 2 {
+        // two points: exact slope, no error estimate
+        let b = (ly[1] - ly[0]) / (lx[1] - lx[0]);
+        return Ok((b, f64::NAN, 1.0));
+    }
+    let f = linear_fit(&lx, &ly)?;
+    Ok((f.slope, f.slope_stderr, f.r2))
+}
+
 /// Result of a one-parameter nonlinear least-squares fit.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Fit1 {
@@ -139,6 +157,16 @@ mod tests {
                 && (f.intercept - 2.0).abs() < 1e-12
                 && (f.r2 - 1.0).abs() < 1e-12
         );
+    }
+
+    #[test]
+    fn power_law_exponent_of_exact_and_two_point_data() {
+        let x = [1.0, 2.0, 3.0, 5.0];
+        let y: Vec<f64> = x.iter().map(|x: &f64| 3.0 * x.powf(1.3)).collect();
+        let (b, _, r2) = power_law_exponent(&x, &y).unwrap();
+        assert!((b - 1.3).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
+        let (b, _, _) = power_law_exponent(&[2.0, 8.0], &[1.0, 4.0]).unwrap();
+        assert!((b - 1.0).abs() < 1e-12);
     }
 
     #[test]

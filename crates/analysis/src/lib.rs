@@ -8,4 +8,4 @@ pub mod diffusion;
 pub mod fit;
 pub mod mixing;
 
-pub use fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit};
+pub use fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit, power_law_exponent};

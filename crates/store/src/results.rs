@@ -85,3 +85,18 @@ pub fn kiln_summary_schema() -> TableSchema {
         ],
     }
 }
+
+/// Exponent β of D* ∝ Ω^β per (dim, J) over the Froude numbers run.
+pub fn kiln_exponent_schema() -> TableSchema {
+    TableSchema {
+        name: "kiln_dstar_exponent",
+        columns: vec![
+            col("dim", U64, ""),
+            col("J", F64, ""),
+            col("points", U64, ""),
+            col("beta", F64, ""),
+            col("beta_stderr", F64, ""),
+            col("r2", F64, ""),
+        ],
+    }
+}
