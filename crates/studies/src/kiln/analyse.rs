@@ -7,6 +7,9 @@ use store::{Cell, TableWriter, read_table};
 
 pub struct Analyse;
 
+/// Random recolourings averaged for M_random.
+const RANDOM_COLOURINGS: usize = 4;
+
 /// Flow regime from the time-averaged airborne fraction and the fraction of
 /// particles co-rotating with the drum (spec A.5, CHOICE thresholds):
 /// centrifuging if ≥ 90 % co-rotate; else rolling below 0.3 % airborne,
@@ -92,7 +95,7 @@ impl Stage for Analyse {
             n: nt,
         };
         let grid = Grid2 { a: g1, b: g1 };
-        let (mut ns, mut cs, mut ms, mut cor) = (vec![], vec![], vec![], vec![]);
+        let (mut ns, mut cs, mut ms, mut mns, mut cor) = (vec![], vec![], vec![], vec![], vec![]);
         let air = col(&stats, "airborne_fraction")?;
         let mut w = TableWriter::create(
             &ctx.out_dir.join("series.parquet"),
@@ -133,6 +136,25 @@ impl Stage for Analyse {
                 &grid,
                 shape,
             );
+            // the same positions coloured at random (same black fraction by count,
+            // seeded by the frame): the largest M this grid can show for them.
+            // M/M_random is reported beside M (CHOICE, not in the paper): with
+            // ~1.5 particles per cell (2D) M itself cannot approach 1.
+            let p_black = black.iter().filter(|b| **b).count() as f64 / np.max(1) as f64;
+            let mut rng = dem::rng::Rng::new(0x6b69_6c6e ^ f as u64);
+            let mut m_rand = 0.0;
+            for _ in 0..RANDOM_COLOURINGS {
+                let shuffled: Vec<bool> = (0..np).map(|_| rng.uniform() < p_black).collect();
+                m_rand += entropy_mixing_index(
+                    &y[rg.clone()],
+                    &z[rg.clone()],
+                    &r[rg.clone()],
+                    &shuffled,
+                    &grid,
+                    shape,
+                );
+            }
+            let m_norm = m / (m_rand / RANDOM_COLOURINGS as f64);
             // co-rotating: orbital rate about the axis within 10 % of Ω
             let co = rg
                 .clone()
@@ -146,12 +168,14 @@ impl Stage for Analyse {
                 Cell::F64(n),
                 Cell::F64(mc),
                 Cell::F64(m),
+                Cell::F64(m_norm),
                 Cell::F64(air[f]),
                 Cell::F64(co),
             ])?;
             ns.push(n);
             cs.push(mc);
             ms.push(m);
+            mns.push(m_norm);
             cor.push(co);
         }
         w.finish()?;
@@ -168,6 +192,7 @@ impl Stage for Analyse {
             (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         };
         let sf = mixing_speed(&ns, &ms, 20.0).map_err(fail)?;
+        let sfn = mixing_speed(&ns, &mns, 20.0).map_err(fail)?;
         // regime from the second half of the run
         let half: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= revs / 2.0).collect();
         let mean = |v: &[f64]| half.iter().map(|&k| v[k]).sum::<f64>() / half.len().max(1) as f64;
@@ -202,6 +227,8 @@ impl Stage for Analyse {
             Cell::F64(sf.value),
             Cell::F64(sf.stderr),
             Cell::F64(sf.rms),
+            Cell::F64(sfn.value),
+            Cell::F64(sfn.stderr),
             Cell::F64(fa),
             Cell::F64(fc),
             Cell::Str(regime.to_string()),
