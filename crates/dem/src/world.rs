@@ -72,7 +72,7 @@ pub struct WorldConfig<D: Dim> {
     pub dt: f64,
     pub gravity: D::V,
     pub contact: ContactOptions,
-    /// Neighbour-list skin (m). `None`: 0.1 × the largest radius... see [`World::new`].
+    /// Neighbour-list skin (m). `None`: 10 % of the largest diameter.
     pub skin: Option<f64>,
     /// Re-sort particles by cell every this many list rebuilds (0 = never).
     pub resort_every: u32,
@@ -829,13 +829,10 @@ impl<D: Dim> World<D> {
                     wc[o] += t[k] * (inv_i[k] * half);
                     xc[o] += vc[o] * dt;
                     let d2 = (xc[o] - x_ref[k]).norm2();
-                    if d2 > worst {
+                    if !d2.is_finite() {
+                        bad.get_or_insert(k);
+                    } else if d2 > worst {
                         worst = d2;
-                    } else if !d2.is_finite() && bad.is_none() {
-                        bad = Some(k);
-                    }
-                    if d2 == f64::INFINITY && bad.is_none() {
-                        bad = Some(k);
                     }
                 }
                 (worst, bad)

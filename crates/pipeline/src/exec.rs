@@ -196,18 +196,12 @@ pub trait Executor {
 
 /// Matches `pattern` (substring, `*` wildcards) against a task id.
 pub fn matches(pattern: &str, id: &str) -> bool {
-    let parts: Vec<&str> = pattern.split('*').collect();
-    if parts.len() == 1 {
-        return id.contains(pattern);
-    }
-    let mut pos = 0;
-    for (k, p) in parts.iter().enumerate() {
-        if p.is_empty() {
-            continue;
-        }
-        match id[pos..].find(p) {
-            Some(i) if k > 0 || i == 0 || !pattern.starts_with(p) => pos += i + p.len(),
-            _ => return false,
+    // the pieces between `*`s must appear in order, anywhere in the id
+    let mut rest = id;
+    for piece in pattern.split('*').filter(|p| !p.is_empty()) {
+        match rest.find(piece) {
+            Some(i) => rest = &rest[i + piece.len()..],
+            None => return false,
         }
     }
     true
@@ -219,6 +213,8 @@ pub fn selection(plan: &Plan, only: Option<&str>) -> Vec<bool> {
     let Some(pat) = only else {
         return vec![true; n];
     };
+    // every dependency has a smaller plan index than its dependant (the plan
+    // is built in dependency order), so one backward sweep closes the set
     let mut sel = vec![false; n];
     for k in (0..n).rev() {
         if matches(pat, &plan.tasks[k].id) || sel[k] {
@@ -226,23 +222,6 @@ pub fn selection(plan: &Plan, only: Option<&str>) -> Vec<bool> {
             for &d in &plan.tasks[k].deps {
                 sel[d] = true;
             }
-        }
-    }
-    // deps point backwards, so one reverse sweep is not enough for chains
-    loop {
-        let mut changed = false;
-        for k in 0..n {
-            if sel[k] {
-                for &d in &plan.tasks[k].deps {
-                    if !sel[d] {
-                        sel[d] = true;
-                        changed = true;
-                    }
-                }
-            }
-        }
-        if !changed {
-            break;
         }
     }
     sel

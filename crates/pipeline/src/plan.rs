@@ -13,7 +13,8 @@ pub struct Task<'s> {
     pub stage: &'s dyn Stage,
     pub params: Params,
     pub seed: u64,
-    /// Indices of the tasks whose outputs this one reads.
+    /// Indices of the tasks whose outputs this one reads (always smaller than
+    /// this task's own index).
     pub deps: Vec<usize>,
 }
 

@@ -265,3 +265,22 @@ fn canonical_parameter_text_is_exact() {
     assert_eq!(Param::Float(0.3).label(), "0.30");
     assert_eq!(Param::Float(0.125).label(), "0.125");
 }
+
+#[test]
+fn only_patterns_match_pieces_in_order_anywhere() {
+    use pipeline::exec::matches;
+    assert!(matches("rep=0/analyse", "walkers/D=0.001,rep=0/analyse"));
+    assert!(matches(
+        "walkers/*/simulate",
+        "walkers/D=0.001,rep=0/simulate"
+    ));
+    assert!(matches(
+        "D=0.001*simulate",
+        "walkers/D=0.001,rep=0/simulate"
+    ));
+    assert!(!matches(
+        "simulate*D=0.001",
+        "walkers/D=0.001,rep=0/simulate"
+    ));
+    assert!(!matches("kiln/*", "walkers/D=0.001,rep=0/simulate"));
+}

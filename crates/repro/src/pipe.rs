@@ -179,8 +179,8 @@ fn run_plan(
 ) -> Result<i32> {
     let profile = &plan.profile;
     if dry_run {
-        let st = pipeline::status(&plan, &cache);
-        let sel = pipeline::exec::selection(&plan, only.as_deref());
+        let st = pipeline::status(plan, cache);
+        let sel = pipeline::exec::selection(plan, only.as_deref());
         let mut would = 0;
         for (s, ok) in st.iter().zip(&sel) {
             if *ok && (force || s.state != State::Fresh) {
@@ -206,7 +206,7 @@ fn run_plan(
         );
         return Ok(0);
     }
-    let _lock = match Lock::acquire(&cache) {
+    let _lock = match Lock::acquire(cache) {
         Ok(l) => l,
         Err(msg) => {
             eprintln!("error: {msg}");
@@ -229,7 +229,7 @@ fn run_plan(
         "profile {profile}: {} tasks, {jobs} threads",
         plan.tasks.len()
     );
-    let summary = LocalExecutor.execute(&plan, &cache, &l.spec.root, &opts, &progress);
+    let summary = LocalExecutor.execute(plan, cache, &l.spec.root, &opts, &progress);
     if let Some(o) = &progress.overall {
         o.finish_and_clear();
     }
