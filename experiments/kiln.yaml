@@ -28,7 +28,8 @@ parameters:
   settle_ke: {default: 1.0e-4, min: 0.0, description: "CHOICE: E_kin/(N m̄ g r̄) below which the bed counts as settled"}
   settle_speed: {default: 1.0e-2, min: 0.0, description: "CHOICE: max|v|/√(g r̄) (spec 1e-3; 1e-2 so rattlers do not stall the fill)"}
   settle_max_time: {default: 2.0, unit: s, min: 0.0}
-  regime_rolling_below: {default: 0.003, description: "CHOICE: airborne fraction thresholds"}
+  cataract_fall_over_R: {default: 0.5, min: 0.0, description: "CHOICE: a particle is in a cataract after no contact for the time of a free fall over this many R"}
+  regime_rolling_below: {default: 0.003, description: "CHOICE: thresholds on the fraction of particles in a cataract"}
   regime_cataracting_above: {default: 0.01}
   regime_centrifuging_above: {default: 0.9}
 grid:
@@ -43,9 +44,12 @@ profiles:
     dt_factor: 5.0
     settle_max_time: 0.5
     grid:
+      # two 3D drum speeds so that every report figure (the D* exponent and
+      # the two-speed velocity field among them) has data
       zip:
-        dim: [3, 2]
-        R_over_r: [8.0, 20.0]
+        dim: [3, 3, 2]
+        R_over_r: [8.0, 8.0, 20.0]
+        Fr: [1.0, 2.25, 1.0]
   quick:
     revolutions: 20
     kappa: 1.0e4

@@ -30,8 +30,8 @@ fn kiln_smoke_profile_runs_and_mixes() {
     let script = r#"
 import sys, json, glob, math, pyarrow.parquet as pq
 s = pq.read_table(sys.argv[1] + "/results/kiln/summary.parquet").to_pydict()
-assert sorted(s["dim"]) == [2, 3], s["dim"]
-for k in range(2):
+assert sorted(s["dim"]) == [2, 3, 3], s["dim"]
+for k in range(len(s["dim"])):
     assert s["S"][k] > 0 and math.isfinite(s["S"][k]), s["S"]
     if s["dim"][k] == 3:
         assert s["D_over_R2"][k] > 0 and s["D_over_R2_eq7"][k] > 0, s

@@ -64,6 +64,11 @@ impl Grid1 {
     pub fn centre(&self, k: usize) -> f64 {
         self.x0 + (k as f64 + 0.5) * self.dx
     }
+    /// The interval holding the point `x`, if it lies inside the grid.
+    pub fn cell_of(&self, x: f64) -> Option<usize> {
+        let rel = (x - self.x0) / self.dx;
+        (rel >= 0.0 && rel < self.n as f64).then(|| (rel as usize).min(self.n - 1))
+    }
     /// (interval, fraction) pairs of a particle at `x` with radius `r`; with
     /// dx ≥ 2r a particle touches at most two intervals. Parts outside the grid
     /// are folded into the end intervals, so the fractions always sum to 1.
@@ -231,6 +236,22 @@ pub fn mixing_speed(n: &[f64], m: &[f64], s_max: f64) -> Result<Fit1, FitError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cell_of_finds_the_interval_and_rejects_outside_points() {
+        let g = Grid1 {
+            x0: -1.0,
+            dx: 0.5,
+            n: 4,
+        };
+        assert_eq!(g.cell_of(-1.0), Some(0));
+        assert_eq!(g.cell_of(-0.51), Some(0));
+        assert_eq!(g.cell_of(-0.5), Some(1));
+        assert_eq!(g.cell_of(0.99), Some(3));
+        assert_eq!(g.cell_of(1.0), None);
+        assert_eq!(g.cell_of(-1.01), None);
+        assert_eq!(g.cell_of(f64::NAN), None);
+    }
 
     #[test]
     fn fractional_volumes_sum_to_one_and_match_limits() {

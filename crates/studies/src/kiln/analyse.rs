@@ -1,6 +1,7 @@
+use super::tables;
 use analysis::mixing::{
     Grid1, Grid2, Shape, concentration_profile, diffusion_eq7, diffusion_linear,
-    entropy_mixing_index, mean_concentration, mixing_speed,
+    entropy_mixing_index, mean_concentration, mixing_speed, theory_profile,
 };
 use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
 use store::{Cell, TableWriter, read_table};
@@ -10,10 +11,18 @@ pub struct Analyse;
 /// Random recolourings averaged for M_random.
 const RANDOM_COLOURINGS: usize = 4;
 
-/// Flow regime from the time-averaged airborne fraction and the fraction of
-/// particles co-rotating with the drum (spec A.5, CHOICE thresholds):
-/// centrifuging if ≥ 90 % co-rotate; else rolling below 0.3 % airborne,
-/// rolling/cataracting up to 1 %, cataracting above.
+/// Flow regime from the time-averaged fraction of particles in a cataract
+/// (flying across the drum, see `simulate`) and the fraction co-rotating with
+/// the drum (spec A.5, CHOICE thresholds): centrifuging if ≥ 90 % co-rotate;
+/// else rolling below 0.3 % in flight, rolling/cataracting up to 1 %,
+/// cataracting above.
+///
+/// Decision: the spec's "airborne" (no contacts) counts the hops of a few r̄
+/// on the surface of a rolling bed as well; measured that way the rolling 2D
+/// bed at Fr = 0.25 (a flat surface in its velocity field) had 2–3 %
+/// airborne and came out "cataracting". A flight of R/2 is what tells a
+/// cataract from an avalanche, so the classifier counts only those; the
+/// short-hop fraction is still reported as `airborne_fraction`.
 pub fn classify(
     airborne: f64,
     corotating: f64,
@@ -45,7 +54,7 @@ impl Stage for Analyse {
     }
     fn code_fingerprint(&self) -> String {
         crate::stage_fingerprint(
-            &["kiln/analyse.rs", "kiln/simulate.rs"],
+            &["kiln/analyse.rs", "kiln/simulate.rs", "kiln/tables.rs"],
             &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
         )
     }
@@ -96,12 +105,13 @@ impl Stage for Analyse {
         };
         let grid = Grid2 { a: g1, b: g1 };
         let (mut ns, mut cs, mut ms, mut mns, mut cor) = (vec![], vec![], vec![], vec![], vec![]);
+        let mut profiles: Vec<Vec<f64>> = vec![];
+        // velocity field: sums over frames after the first revolution, per grid cell
+        let mut vfield = vec![(0.0f64, 0.0f64, 0u64); grid.a.n * grid.b.n];
         let air = col(&stats, "airborne_fraction")?;
-        let mut w = TableWriter::create(
-            &ctx.out_dir.join("series.parquet"),
-            store::results::kiln_series_schema(),
-            &[],
-        )?;
+        let cat = col(&stats, "cataract_fraction")?;
+        let mut w =
+            TableWriter::create(&ctx.out_dir.join("series.parquet"), tables::series(), &[])?;
         for f in 0..nframes {
             let rg = f * np..(f + 1) * np;
             let n = n_col[rg.start];
@@ -114,20 +124,30 @@ impl Stage for Analyse {
                 .map(|t| (*t as u32) & 2 != 0)
                 .collect();
             let mc = if s.dim == 3 {
-                mean_concentration(
-                    &concentration_profile(
-                        &x[rg.clone()],
-                        &r[rg.clone()],
-                        &red,
-                        &slices,
-                        Shape::Sphere,
-                    ),
+                let prof = concentration_profile(
+                    &x[rg.clone()],
+                    &r[rg.clone()],
+                    &red,
                     &slices,
-                    s.length,
-                )
+                    Shape::Sphere,
+                );
+                let mc = mean_concentration(&prof, &slices, s.length);
+                profiles.push(prof);
+                mc
             } else {
                 f64::NAN
             };
+            if n >= 1.0 {
+                for k in rg.clone() {
+                    let (i, j) = (grid.a.cell_of(y[k]), grid.b.cell_of(z[k]));
+                    if let (Some(i), Some(j)) = (i, j) {
+                        let c = &mut vfield[i * grid.b.n + j];
+                        c.0 += vy[k];
+                        c.1 += vz[k];
+                        c.2 += 1;
+                    }
+                }
+            }
             let m = entropy_mixing_index(
                 &y[rg.clone()],
                 &z[rg.clone()],
@@ -170,6 +190,7 @@ impl Stage for Analyse {
                 Cell::F64(m),
                 Cell::F64(m_norm),
                 Cell::F64(air[f]),
+                Cell::F64(cat[f]),
                 Cell::F64(co),
             ])?;
             ns.push(n);
@@ -191,24 +212,80 @@ impl Stage for Analyse {
         } else {
             (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         };
+        // profiles at a quarter, half, three quarters and the end of the run
+        // against eq. (5) with the eq. (7) D (the paper's Fig. 6 uses n = 10…40)
+        let mut pw = TableWriter::create(
+            &ctx.out_dir.join("profiles.parquet"),
+            tables::profiles(),
+            &[],
+        )?;
+        let (mut sq, mut cnt) = (0.0, 0usize);
+        if s.dim == 3 {
+            for q in 1..=4 {
+                let target = revs * q as f64 / 4.0;
+                let Some(f) = (0..ns.len())
+                    .min_by(|&a, &b| (ns[a] - target).abs().total_cmp(&(ns[b] - target).abs()))
+                else {
+                    continue;
+                };
+                for (k, c) in profiles[f].iter().enumerate() {
+                    let xc = slices.centre(k);
+                    let th = theory_profile(xc, ns[f], d7, s.length);
+                    if c.is_finite() {
+                        sq += (c - th) * (c - th);
+                        cnt += 1;
+                    }
+                    pw.push(&[
+                        Cell::F64(ns[f]),
+                        Cell::F64(xc / s.length),
+                        Cell::F64(*c),
+                        Cell::F64(th),
+                    ])?;
+                }
+            }
+        }
+        pw.finish()?;
+        let profile_rms = if cnt > 0 {
+            (sq / cnt as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let mut vw = TableWriter::create(
+            &ctx.out_dir.join("velocity_field.parquet"),
+            tables::velocity_field(),
+            &[],
+        )?;
+        let wall = s.omega * s.big_r;
+        for i in 0..grid.a.n {
+            for j in 0..grid.b.n {
+                let (sy, sz, m) = vfield[i * grid.b.n + j];
+                if m > 0 {
+                    vw.push(&[
+                        Cell::F64(grid.a.centre(i) / s.big_r),
+                        Cell::F64(grid.b.centre(j) / s.big_r),
+                        Cell::F64(sy / m as f64 / wall),
+                        Cell::F64(sz / m as f64 / wall),
+                        Cell::U64(m),
+                    ])?;
+                }
+            }
+        }
+        vw.finish()?;
         let sf = mixing_speed(&ns, &ms, 20.0).map_err(fail)?;
         let sfn = mixing_speed(&ns, &mns, 20.0).map_err(fail)?;
         // regime from the second half of the run
         let half: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= revs / 2.0).collect();
         let mean = |v: &[f64]| half.iter().map(|&k| v[k]).sum::<f64>() / half.len().max(1) as f64;
-        let (fa, fc) = (mean(&air), mean(&cor));
+        let (fa, fk, fc) = (mean(&air), mean(&cat), mean(&cor));
         let regime = classify(
-            fa,
+            fk,
             fc,
             p.f64("regime_rolling_below")?,
             p.f64("regime_cataracting_above")?,
             p.f64("regime_centrifuging_above")?,
         );
-        let mut out = TableWriter::create(
-            &ctx.out_dir.join("fit.parquet"),
-            store::results::kiln_summary_schema(),
-            &[],
-        )?;
+        let mut out =
+            TableWriter::create(&ctx.out_dir.join("fit.parquet"), tables::summary(), &[])?;
         let r2 = s.big_r * s.big_r;
         out.push(&[
             Cell::Str(ctx.task_id.to_string()),
@@ -224,12 +301,14 @@ impl Stage for Analyse {
             Cell::F64(d7 / (s.r_mean * s.r_mean)),
             Cell::F64(d7 * s.omega / (2.0 * std::f64::consts::PI)),
             Cell::F64(lf),
+            Cell::F64(profile_rms),
             Cell::F64(sf.value),
             Cell::F64(sf.stderr),
             Cell::F64(sf.rms),
             Cell::F64(sfn.value),
             Cell::F64(sfn.stderr),
             Cell::F64(fa),
+            Cell::F64(fk),
             Cell::F64(fc),
             Cell::Str(regime.to_string()),
         ])?;

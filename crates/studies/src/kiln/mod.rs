@@ -14,6 +14,7 @@
 mod aggregate;
 mod analyse;
 mod simulate;
+pub mod tables;
 
 use pipeline::{Stage, Study};
 

@@ -8,6 +8,18 @@ use store::{ParticleRow, SimWriter};
 
 pub struct Simulate;
 
+/// Per-frame statistics written beside the frames.
+fn frame_stats_schema() -> store::TableSchema {
+    store::TableSchema {
+        name: "kiln_frame_stats",
+        columns: vec![
+            store::col("n", store::ColType::F64, "rev"),
+            store::col("airborne_fraction", store::ColType::F64, ""),
+            store::col("cataract_fraction", store::ColType::F64, ""),
+        ],
+    }
+}
+
 /// Drum and particle setup derived from the parameters.
 pub(crate) struct Setup {
     pub dim: usize,
@@ -243,7 +255,7 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     let mut out = SimWriter::create(ctx.out_dir, false, &meta)?;
     let mut stats = store::TableWriter::create(
         &ctx.out_dir.join("frame_stats.parquet"),
-        store::results::kiln_frame_stats_schema(),
+        frame_stats_schema(),
         &[],
     )?;
     // frame times are n = frame / per_rev revolutions after the start of rotation
@@ -279,6 +291,10 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); contacts are
     // sampled 20 times per such interval
     let t_flight = (4.0 * s.r_mean / 9.81).sqrt();
+    // "in a cataract" = no contact for at least a free fall over
+    // `cataract_fall_over_R`·R (CHOICE, default R/2): a flight across the drum,
+    // which surface saltation in a rolling bed (hops of a few r̄) never makes
+    let t_cataract = (2.0 * ctx.params.f64("cataract_fall_over_R")? * s.big_r / 9.81).sqrt();
     let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
     let mut last_contact = vec![w.time(); w.len()];
     let observe = |w: &World<D>, last: &mut [f64]| {
@@ -288,13 +304,14 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
             }
         }
     };
-    let airborne = |w: &World<D>, last: &[f64]| {
-        last.iter().filter(|&&t| w.time() - t >= t_flight).count() as f64 / last.len().max(1) as f64
+    let flying = |w: &World<D>, last: &[f64], t_min: f64| {
+        last.iter().filter(|&&t| w.time() - t >= t_min).count() as f64 / last.len().max(1) as f64
     };
     write(&w, &mut out, 0)?;
     stats.push(&[
         store::Cell::F64(0.0),
-        store::Cell::F64(airborne(&w, &last_contact)),
+        store::Cell::F64(flying(&w, &last_contact, t_flight)),
+        store::Cell::F64(flying(&w, &last_contact, t_cataract)),
     ])?;
     for f in 1..=frames {
         for st in 1..=steps_per_frame {
@@ -306,7 +323,8 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         write(&w, &mut out, f)?;
         stats.push(&[
             store::Cell::F64(f as f64 / per_rev as f64),
-            store::Cell::F64(airborne(&w, &last_contact)),
+            store::Cell::F64(flying(&w, &last_contact, t_flight)),
+            store::Cell::F64(flying(&w, &last_contact, t_cataract)),
         ])?;
         (ctx.progress)(f as f64 / frames as f64);
     }
