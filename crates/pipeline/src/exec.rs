@@ -256,6 +256,86 @@ enum Slot {
     Failed,
 }
 
+/// Copy the task's published outputs to `results/<experiment>/` with their
+/// provenance, skipping files that already hold the same bytes and provenance.
+fn publish(
+    plan: &Plan,
+    k: usize,
+    parts: &KeyParts,
+    record: &Value,
+    cache: &Cache,
+    root: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    let task = &plan.tasks[k];
+    if task.stage.published().is_empty() {
+        return Ok(vec![]);
+    }
+    let outputs = outputs_of(record);
+    // wall time of this result and everything upstream, as their records say
+    // (a cached task counts the time it took when it ran)
+    let mut upstream = vec![false; k + 1];
+    upstream[k] = true;
+    let mut pipeline_wall = 0.0;
+    for j in (0..=k).rev() {
+        if !upstream[j] {
+            continue;
+        }
+        for &d in &plan.tasks[j].deps {
+            upstream[d] = true;
+        }
+        let rec = if j == k {
+            Some(record.clone())
+        } else {
+            cache.last(&plan.tasks[j].id)
+        };
+        pipeline_wall += rec
+            .and_then(|r| r["provenance"]["wall_seconds"].as_f64())
+            .unwrap_or(0.0);
+    }
+    let mut published = vec![];
+    for name in task.stage.published() {
+        let Some(h) = outputs.get(*name) else {
+            continue;
+        };
+        let dir = root.join("results").join(&task.experiment);
+        let dest = dir.join(name);
+        let pdest = dir.join(format!("{name}.provenance.json"));
+        let prov = json!({
+            "file": name,
+            "task": task.id,
+            "profile": plan.profile,
+            "content_hash": h,
+            "parameters": parts.params,
+            "seed": parts.seed,
+            "code_fingerprint": parts.code,
+            "inputs": parts.inputs,
+            "provenance": record["provenance"],
+            "pipeline_wall_seconds": pipeline_wall,
+        });
+        let prov = serde_json::to_string_pretty(&prov).unwrap();
+        // the same bytes from the same task under the same profile: leave both
+        // files alone (the timings in the provenance are not compared: they
+        // are read back from JSON and need not round-trip exactly)
+        let same = store::hash_file(&dest).is_ok_and(|d| d == *h)
+            && std::fs::read_to_string(&pdest)
+                .ok()
+                .and_then(|p| serde_json::from_str::<Value>(&p).ok())
+                .is_some_and(|old| {
+                    old["content_hash"] == json!(h)
+                        && old["task"] == json!(task.id)
+                        && old["profile"] == json!(plan.profile)
+                });
+        if same {
+            continue;
+        }
+        let bytes = std::fs::read(cache.object_path(h)).map_err(|e| e.to_string())?;
+        store::write_atomic(&dest, &bytes).map_err(|e| e.to_string())?;
+        store::write_atomic(&pdest, prov.as_bytes()).map_err(|e| e.to_string())?;
+        published.push(dest);
+    }
+    Ok(published)
+}
+
 impl LocalExecutor {
     #[allow(clippy::too_many_arguments)]
     fn run_one(
@@ -268,6 +348,8 @@ impl LocalExecutor {
         threads: usize,
         obs: &dyn Observer,
         commit: &Option<String>,
+        plan: &Plan,
+        k: usize,
     ) -> Result<(BTreeMap<String, String>, Vec<PathBuf>), String> {
         let tmp = cache
             .dir
@@ -334,35 +416,7 @@ impl LocalExecutor {
         cache
             .commit(key, &task.id, &record)
             .map_err(|e| e.to_string())?;
-        // publish
-        let mut published = vec![];
-        for name in task.stage.published() {
-            if let Some(h) = outputs.get(*name) {
-                let dest = root.join("results").join(&task.experiment).join(name);
-                let bytes = std::fs::read(cache.object_path(h)).map_err(|e| e.to_string())?;
-                store::write_atomic(&dest, &bytes).map_err(|e| e.to_string())?;
-                let prov = json!({
-                    "file": name,
-                    "task": task.id,
-                    "content_hash": h,
-                    "parameters": parts.params,
-                    "seed": parts.seed,
-                    "code_fingerprint": parts.code,
-                    "inputs": parts.inputs,
-                    "provenance": record["provenance"],
-                });
-                let pdest = root
-                    .join("results")
-                    .join(&task.experiment)
-                    .join(format!("{name}.provenance.json"));
-                store::write_atomic(
-                    &pdest,
-                    serde_json::to_string_pretty(&prov).unwrap().as_bytes(),
-                )
-                .map_err(|e| e.to_string())?;
-                published.push(dest);
-            }
-        }
+        let published = publish(plan, k, parts, &record, cache, root)?;
         Ok((outputs, published))
     }
 }
@@ -483,9 +537,15 @@ impl Executor for LocalExecutor {
                             opts.force && opts.only.as_deref().is_none_or(|p| matches(p, &t.id));
                         if !forced {
                             if let Some(rec) = cache.record(&key) {
+                                // a cached result is published again when results/
+                                // holds another one (e.g. after another profile ran)
+                                let published = publish(plan, k, &parts, &rec, cache, root);
                                 let mut g = shared.lock().unwrap();
                                 g.running -= 1;
                                 g.summary.cached += 1;
+                                if let Ok(p) = published {
+                                    g.summary.published.extend(p);
+                                }
                                 settle(&mut g, k, Some(outputs_of(&rec)));
                                 obs.finished(&t.id, &Outcome::Cached);
                                 cv.notify_all();
@@ -497,7 +557,7 @@ impl Executor for LocalExecutor {
                         let threads = (jobs / (running + waiting).clamp(1, jobs)).max(1);
                         obs.started(&t.id, threads);
                         let r = Self::run_one(
-                            t, &parts, &key, &inputs, cache, root, threads, obs, &commit,
+                            t, &parts, &key, &inputs, cache, root, threads, obs, &commit, plan, k,
                         );
                         let mut g = shared.lock().unwrap();
                         g.running -= 1;

@@ -4,6 +4,7 @@
 
 pub mod cache;
 pub mod exec;
+pub mod finale;
 pub mod plan;
 pub mod spec;
 pub mod stage;
