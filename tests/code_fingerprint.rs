@@ -9,6 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// Copy a tree, leaving out the top-level entries named in `skip`
+/// (`report/` is skipped, `crates/report/` is not).
 fn copy_tree(from: &Path, to: &Path, skip: &[&str]) {
     std::fs::create_dir_all(to).unwrap();
     for e in std::fs::read_dir(from).unwrap().flatten() {
@@ -18,7 +20,7 @@ fn copy_tree(from: &Path, to: &Path, skip: &[&str]) {
         }
         let (src, dst) = (e.path(), to.join(&name));
         if src.is_dir() {
-            copy_tree(&src, &dst, skip);
+            copy_tree(&src, &dst, &[]);
         } else {
             std::fs::copy(&src, &dst).unwrap();
         }

@@ -3,6 +3,7 @@
 mod bench;
 mod pipe;
 mod progress;
+mod report_cmd;
 mod sim;
 
 use anyhow::Result;
@@ -90,6 +91,15 @@ enum Cmd {
         #[arg(long)]
         profile: Option<String>,
     },
+    /// Regenerate the report (report/index.html, figures/, README.md) from
+    /// results/ — cached: nothing is redrawn when results/ did not change.
+    Report {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        /// Print the path of the page to open (and nothing else on stdout).
+        #[arg(long)]
+        open: bool,
+    },
     /// Run one simulation from a scenario file; writes DIR/frames.parquet,
     /// DIR/contacts.parquet (when contacts are requested) and DIR/run.json.
     Sim {
@@ -148,6 +158,7 @@ fn main() {
             rerun,
         } => pipe::verify(&pipeline, profile, rerun),
         Cmd::Gc { pipeline, profile } => pipe::gc(&pipeline, profile),
+        Cmd::Report { pipeline, open } => report_cmd::run(&pipeline, open),
         Cmd::Sim {
             scenario,
             out,

@@ -197,6 +197,9 @@ fn run_plan(
                 );
             }
         }
+        if l.spec.report.is_some() && !crate::report_cmd::fresh(&l.spec.root, cache)? {
+            println!("would run report (results/ or the report code changed)");
+        }
         println!(
             "would_run={would} fresh={}",
             st.iter()
@@ -238,6 +241,30 @@ fn run_plan(
     }
     for p in &summary.published {
         eprintln!("published {}", p.display());
+    }
+    // the report: a cached step over results/, also after failures (a study
+    // that did not run says so in its section)
+    if let Some(dest) = &l.spec.report {
+        match crate::report_cmd::step(&l.spec.root, dest, cache) {
+            Ok(o) => eprintln!(
+                "report {} {}",
+                match o {
+                    pipeline::finale::StepOutcome::Ran => "ran:",
+                    pipeline::finale::StepOutcome::Cached => "cached:",
+                },
+                dest.join("index.html").display()
+            ),
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                println!(
+                    "ran={} cached={} failed={}",
+                    summary.ran,
+                    summary.cached,
+                    summary.failed + 1
+                );
+                return Ok(1);
+            }
+        }
     }
     println!(
         "ran={} cached={} failed={}",

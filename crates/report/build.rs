@@ -1,0 +1,3 @@
+fn main() {
+    fingerprint::emit_crate();
+}

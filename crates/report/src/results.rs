@@ -1,0 +1,106 @@
+//! Reading `results/`: tables and their provenance sidecars.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use store::Table;
+
+pub struct Results {
+    root: PathBuf,
+}
+
+/// Where a published table came from (its `.provenance.json`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Provenance {
+    pub file: String,
+    pub task: String,
+    /// The pipeline profile that produced it (`smoke`, `quick`, `paper`).
+    pub profile: Option<String>,
+    pub git_commit: Option<String>,
+    pub code_fingerprint: String,
+    pub parameters: Vec<(String, String)>,
+    /// Wall time of this result and all its upstream tasks.
+    pub pipeline_wall_seconds: Option<f64>,
+    pub finished_utc: Option<String>,
+    pub host: Option<String>,
+    pub tool_version: Option<String>,
+}
+
+impl Results {
+    pub fn new(root: &Path) -> Results {
+        Results {
+            root: root.to_path_buf(),
+        }
+    }
+
+    /// A table by its path under `results/`, or why it cannot be read.
+    pub fn table(&self, rel: &str) -> Result<Table, String> {
+        let path = self.root.join(rel);
+        if !path.is_file() {
+            return Err(format!("results/{rel} does not exist"));
+        }
+        store::read_table(&path).map_err(|e| format!("results/{rel} cannot be read: {e}"))
+    }
+
+    pub fn provenance(&self, rel: &str) -> Option<Provenance> {
+        let text =
+            std::fs::read_to_string(self.root.join(format!("{rel}.provenance.json"))).ok()?;
+        let v: Value = serde_json::from_str(&text).ok()?;
+        let s = |x: &Value| x.as_str().map(String::from);
+        let parameters = v["parameters"]
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .map(|(k, x)| {
+                        (
+                            k.clone(),
+                            x.as_str().map_or_else(|| x.to_string(), String::from),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        Some(Provenance {
+            file: format!("results/{rel}"),
+            task: s(&v["task"]).unwrap_or_default(),
+            profile: s(&v["profile"]),
+            git_commit: s(&v["provenance"]["git_commit"]),
+            code_fingerprint: s(&v["code_fingerprint"]).unwrap_or_default(),
+            parameters,
+            pipeline_wall_seconds: v["pipeline_wall_seconds"].as_f64(),
+            finished_utc: v["provenance"]["finished_unix"].as_f64().map(utc),
+            host: s(&v["provenance"]["host"]),
+            tool_version: s(&v["provenance"]["tool_version"]),
+        })
+    }
+}
+
+/// `2026-12-12 11:29 UTC` from Unix seconds (civil-from-days, proleptic Gregorian).
+pub fn utc(unix: f64) -> String {
+    let secs = unix.floor() as i64;
+    let days = secs.div_euclid(86_400);
+    let rem = secs.rem_euclid(86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        rem / 3600,
+        (rem % 3600) / 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_dates() {
+        assert_eq!(super::utc(0.0), "1970-01-01 00:00 UTC");
+        assert_eq!(super::utc(951_782_400.0), "2000-02-29 00:00 UTC");
+        assert_eq!(super::utc(1_797_071_710.0), "2026-12-12 10:35 UTC");
+    }
+}
