@@ -103,11 +103,15 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(230, 159, 0),
     RGBColor(86, 180, 233),
 ];
-const REFERENCE: [RGBColor; 3] = [
+const REFERENCE: [RGBColor; 4] = [
     RGBColor(0, 0, 0),
-    RGBColor(110, 110, 110),
+    RGBColor(120, 120, 120),
     RGBColor(60, 60, 60),
+    RGBColor(170, 170, 170),
 ];
+/// Dash and gap lengths of dashed series, by their rank among the panel's
+/// references (or ours), so that lines of the same grey stay apart.
+const DASHES: [(u32, u32); 4] = [(8, 5), (3, 3), (14, 4), (6, 2)];
 const BAND: RGBColor = RGBColor(160, 160, 160);
 
 const PANEL_W: u32 = 560;
@@ -238,8 +242,31 @@ fn lin(a: f64, b: f64) -> RangedCoordf64 {
     (a..b).into()
 }
 
-fn log(a: f64, b: f64) -> LogCoord<f64> {
-    (a..b).log_scale().into()
+/// A log axis with ticks at 1-2-5 × 10^k inside the range (and every integer
+/// multiple when that gives fewer than three), so a range under a decade
+/// still has labels.
+fn log(a: f64, b: f64) -> plotters::coord::combinators::WithKeyPoints<LogCoord<f64>> {
+    let ticks = |mults: &[f64]| -> Vec<f64> {
+        let mut v = vec![];
+        let (k0, k1) = (a.log10().floor() as i32, b.log10().ceil() as i32);
+        for k in k0..=k1 {
+            for m in mults {
+                let t = m * 10f64.powi(k);
+                if t >= a && t <= b {
+                    v.push(t);
+                }
+            }
+        }
+        v
+    };
+    let mut t = ticks(&[1.0, 2.0, 5.0]);
+    if t.len() < 3 {
+        t = ticks(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    }
+    if t.len() < 3 {
+        t = ticks(&[1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    }
+    (a..b).log_scale().with_key_points(t)
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -250,8 +277,8 @@ enum Legend {
 }
 
 fn legend_width(label: &str) -> usize {
-    // ~7 px per character at 13 px plus the swatch
-    44 + 7 * label.chars().count()
+    // ~8.5 px per character at the legend's font size, plus the swatch
+    48 + label.chars().count() * 17 / 2
 }
 
 fn draw_legend<DB: DrawingBackend>(
@@ -445,11 +472,13 @@ where
                     .map_err(e)?;
             }
             Mark::Dashed => {
+                let rank = if s.reference { refs } else { ours };
+                let (dash, gap) = DASHES[(rank - 1) % DASHES.len()];
                 chart
                     .draw_series(DashedLineSeries::new(
                         pts.clone(),
-                        8,
-                        5,
+                        dash,
+                        gap,
                         colour.stroke_width(2),
                     ))
                     .map_err(e)?;

@@ -840,6 +840,36 @@ fn decreasing(v: &[f64], inversions: usize) -> bool {
     v.windows(2).filter(|w| w[1] >= w[0]).count() <= inversions
 }
 
+/// Range over the runs of `dim` of the mean M_random = M / (M/M_random) over
+/// the second half of each run, as "a–b".
+fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
+    let Ok(t) = results.table("kiln/series.parquet") else {
+        return "–".into();
+    };
+    let rows = by_task(&t);
+    let (n, m, mr) = (col(&t, "n"), col(&t, "M"), col(&t, "M_over_M_random"));
+    let means: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.dim == dim)
+        .filter_map(|r| {
+            let ks = rows.get(&r.task)?;
+            let half = r.get("revolutions") / 2.0;
+            let v: Vec<f64> = ks
+                .iter()
+                .filter(|&&k| n[k] >= half && mr[k] > 0.0)
+                .map(|&k| m[k] / mr[k])
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    if means.is_empty() {
+        return "–".into();
+    }
+    let lo = means.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!("{}–{}", sig(lo, 2), sig(hi, 2))
+}
+
 /// "k of n conditions" where S of M/M_random in 2D exceeds S in 3D.
 fn pairs_random(runs: &[Run]) -> String {
     let pairs: Vec<(f64, f64)> = runs
@@ -980,8 +1010,11 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
             .find(|r| r.dim == 2)
             .map_or(f64::NAN, |r| r.get("R_over_r"));
         let wins_r = pairs_random(runs);
+        let m_random = |dim: u64| m_random_range(results, runs, dim);
         notes.push(format!(
-            "Why S_2D < S_3D here: in 2D, M is computed on the spec's 2.5 r̄ grid over a few hundred particles, about 1.5 per occupied cell, so even a random colouring of the same positions gives M well below 1 (M_random ≈ 0.5) and the fit of 1 − exp(−S n) returns a small S. With M / M_random instead (dashed in Fig. 10) the 2D S beats the 3D S in {wins_r}. The two are also not the same drum in particle sizes: R/r̄ = {} in 3D against {} in 2D in this profile; we have not run them at equal R/r̄.",
+            "Why S_2D < S_3D here: in 2D, M is computed on the spec's 2.5 r̄ grid over a few hundred particles, about 1.5 per occupied cell, so even a random colouring of the same positions gives M well below 1 (M_random over the second half of the runs: {} in 2D against {} in 3D) and the fit of 1 − exp(−S n) returns a small S. With M / M_random instead (dashed in Fig. 10) the 2D S beats the 3D S in {wins_r}. The two are also not the same drum in particle sizes: R/r̄ = {} in 3D against {} in 2D in this profile; we have not run them at equal R/r̄.",
+            m_random(2),
+            m_random(3),
             sig(r3, 3),
             sig(r2, 3)
         ));
