@@ -241,9 +241,18 @@ fn git_commit(root: &Path) -> Option<String> {
         .args(["rev-parse", "HEAD"])
         .output()
         .ok()?;
-    o.status
-        .success()
-        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    if !o.status.success() {
+        return None;
+    }
+    let head = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    // tracked files changed since HEAD: the code that ran is not HEAD's
+    let dirty = std::process::Command::new("git")
+        .arg("-C")
+        .arg(root)
+        .args(["status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .is_ok_and(|s| s.status.success() && !s.stdout.is_empty());
+    Some(if dirty { format!("{head}-dirty") } else { head })
 }
 
 /// Runs tasks on this machine, several at a time within the thread budget.
