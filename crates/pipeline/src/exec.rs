@@ -266,7 +266,8 @@ enum Slot {
 }
 
 /// Copy the task's published outputs to `results/<experiment>/` with their
-/// provenance, skipping files that already hold the same bytes and provenance.
+/// provenance. A task that just ran always writes its provenance; a cached one
+/// skips files that already hold its bytes, task and profile.
 fn publish(
     plan: &Plan,
     k: usize,
@@ -274,6 +275,7 @@ fn publish(
     record: &Value,
     cache: &Cache,
     root: &Path,
+    just_ran: bool,
 ) -> Result<Vec<PathBuf>, String> {
     let task = &plan.tasks[k];
     if task.stage.published().is_empty() {
@@ -325,7 +327,8 @@ fn publish(
         // the same bytes from the same task under the same profile: leave both
         // files alone (the timings in the provenance are not compared: they
         // are read back from JSON and need not round-trip exactly)
-        let same = store::hash_file(&dest).is_ok_and(|d| d == *h)
+        let same = !just_ran
+            && store::hash_file(&dest).is_ok_and(|d| d == *h)
             && std::fs::read_to_string(&pdest)
                 .ok()
                 .and_then(|p| serde_json::from_str::<Value>(&p).ok())
@@ -425,7 +428,7 @@ impl LocalExecutor {
         cache
             .commit(key, &task.id, &record)
             .map_err(|e| e.to_string())?;
-        let published = publish(plan, k, parts, &record, cache, root)?;
+        let published = publish(plan, k, parts, &record, cache, root, true)?;
         Ok((outputs, published))
     }
 }
@@ -548,7 +551,7 @@ impl Executor for LocalExecutor {
                             if let Some(rec) = cache.record(&key) {
                                 // a cached result is published again when results/
                                 // holds another one (e.g. after another profile ran)
-                                let published = publish(plan, k, &parts, &rec, cache, root);
+                                let published = publish(plan, k, &parts, &rec, cache, root, false);
                                 let mut g = shared.lock().unwrap();
                                 g.running -= 1;
                                 g.summary.cached += 1;

@@ -135,15 +135,7 @@ impl Figure {
     fn legend_entries(&self) -> Vec<(String, Legend)> {
         let mut out = vec![];
         for p in &self.panels {
-            let (mut ours, mut refs) = (0, 0);
-            for s in &p.series {
-                let colour = if s.reference {
-                    refs += 1;
-                    REFERENCE[(refs - 1) % REFERENCE.len()]
-                } else {
-                    ours += 1;
-                    PALETTE[(ours - 1) % PALETTE.len()]
-                };
+            for (s, (colour, _)) in p.series.iter().zip(styles(p)) {
                 let e = (s.label.clone(), Legend::Series(s.mark, colour));
                 if !out.iter().any(|(l, _)| *l == e.0) {
                     out.push(e);
@@ -236,6 +228,30 @@ impl Figure {
         }
         draw_legend(&legend, &self.legend_rows()).map_err(|m| self.err(m))
     }
+}
+
+/// Colour and dash pattern of each series of a panel: ours from the palette,
+/// references in greys, each counted in its own group.
+fn styles(p: &Panel) -> Vec<(RGBColor, (u32, u32))> {
+    let (mut ours, mut refs) = (0, 0);
+    p.series
+        .iter()
+        .map(|s| {
+            if s.reference {
+                refs += 1;
+                (
+                    REFERENCE[(refs - 1) % REFERENCE.len()],
+                    DASHES[(refs - 1) % DASHES.len()],
+                )
+            } else {
+                ours += 1;
+                (
+                    PALETTE[(ours - 1) % PALETTE.len()],
+                    DASHES[(ours - 1) % DASHES.len()],
+                )
+            }
+        })
+        .collect()
 }
 
 fn lin(a: f64, b: f64) -> RangedCoordf64 {
@@ -450,15 +466,7 @@ where
                 .map_err(e)?;
         }
     }
-    let (mut ours, mut refs) = (0, 0);
-    for s in &p.series {
-        let colour = if s.reference {
-            refs += 1;
-            REFERENCE[(refs - 1) % REFERENCE.len()]
-        } else {
-            ours += 1;
-            PALETTE[(ours - 1) % PALETTE.len()]
-        };
+    for (s, (colour, (dash, gap))) in p.series.iter().zip(styles(p)) {
         let pts: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -472,8 +480,6 @@ where
                     .map_err(e)?;
             }
             Mark::Dashed => {
-                let rank = if s.reference { refs } else { ours };
-                let (dash, gap) = DASHES[(rank - 1) % DASHES.len()];
                 chart
                     .draw_series(DashedLineSeries::new(
                         pts.clone(),
