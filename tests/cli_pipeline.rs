@@ -329,3 +329,41 @@ print("ok", s.num_rows, f.num_rows, c.num_rows)
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn results_follow_the_profile_of_the_last_run_even_when_cached() {
+    let d = fresh_dir("profiles");
+    walkers(&d, "1.0e-3", 500, 50);
+    let profile = |d: &Path| -> String {
+        let p = std::fs::read_to_string(d.join("results/walkers/summary.parquet.provenance.json"))
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_str(&p).unwrap();
+        v["profile"].as_str().unwrap().to_string()
+    };
+    let o = repro(&d)
+        .args(["run", "--profile", "smoke"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(profile(&d), "smoke");
+    // the same tasks under another profile: all cached, but published again
+    let o = repro(&d)
+        .args(["run", "--profile", "quick"])
+        .output()
+        .unwrap();
+    assert_eq!(last_line(&o), "ran=0 cached=5 failed=0");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("published ./results/walkers/summary.parquet"),
+        "{err}"
+    );
+    assert_eq!(profile(&d), "quick");
+    // and not again when nothing changed
+    let o = repro(&d)
+        .args(["run", "--profile", "quick"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("published"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
