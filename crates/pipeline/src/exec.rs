@@ -351,7 +351,6 @@ fn publish(
 impl LocalExecutor {
     #[allow(clippy::too_many_arguments)]
     fn run_one(
-        task: &Task,
         parts: &KeyParts,
         key: &str,
         inputs: &[Input],
@@ -363,6 +362,7 @@ impl LocalExecutor {
         plan: &Plan,
         k: usize,
     ) -> Result<(BTreeMap<String, String>, Vec<PathBuf>), String> {
+        let task = &plan.tasks[k];
         let tmp = cache
             .dir
             .join("tmp")
@@ -554,12 +554,28 @@ impl Executor for LocalExecutor {
                                 let published = publish(plan, k, &parts, &rec, cache, root, false);
                                 let mut g = shared.lock().unwrap();
                                 g.running -= 1;
-                                g.summary.cached += 1;
-                                if let Ok(p) = published {
-                                    g.summary.published.extend(p);
+                                // its outputs are in the store either way, so its
+                                // dependants go on; a failed publish is a failure
+                                // (results/ would hold a stale file)
+                                match published {
+                                    Ok(p) => {
+                                        g.summary.cached += 1;
+                                        g.summary.published.extend(p);
+                                        obs.finished(&t.id, &Outcome::Cached);
+                                    }
+                                    Err(e) => {
+                                        let e = format!("publishing the cached result: {e}");
+                                        let log = cache.failed_path(&key);
+                                        let _ = std::fs::write(&log, format!("{e}\n"));
+                                        g.summary.failed += 1;
+                                        g.summary.failures.push((t.id.clone(), e.clone(), log));
+                                        if !opts.keep_going {
+                                            g.stop = true;
+                                        }
+                                        obs.finished(&t.id, &Outcome::Failed(e));
+                                    }
                                 }
                                 settle(&mut g, k, Some(outputs_of(&rec)));
-                                obs.finished(&t.id, &Outcome::Cached);
                                 cv.notify_all();
                                 continue;
                             }
@@ -569,7 +585,7 @@ impl Executor for LocalExecutor {
                         let threads = (jobs / (running + waiting).clamp(1, jobs)).max(1);
                         obs.started(&t.id, threads);
                         let r = Self::run_one(
-                            t, &parts, &key, &inputs, cache, root, threads, obs, &commit, plan, k,
+                            &parts, &key, &inputs, cache, root, threads, obs, &commit, plan, k,
                         );
                         let mut g = shared.lock().unwrap();
                         g.running -= 1;

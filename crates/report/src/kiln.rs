@@ -381,22 +381,14 @@ fn profile_figure(results: &Results, runs: &[Run]) -> Block {
             Mark::Points,
         ));
     }
-    for (i, &tn) in times.iter().enumerate() {
+    // one legend entry for the four theory lines (the legend merges equal labels)
+    for &tn in &times {
         let sel: Vec<usize> = ks.iter().copied().filter(|&k| n[k] == tn).collect();
         series.push(Series::reference(
-            if i == 0 {
-                "eq. (5) with our fitted D (one line per n)".to_string()
-            } else {
-                format!("eq. (5), n = {}", sig(tn, 3))
-            },
+            "eq. (5) with our fitted D (one line per n)",
             sel.iter().map(|&k| (x[k], th[k])).collect(),
             Mark::Line,
         ));
-    }
-    // one legend entry for the theory lines
-    let first_theory = series.iter().position(|s| s.reference).unwrap_or(0);
-    for s in series.iter_mut().skip(first_theory + 1) {
-        s.label = "eq. (5) with our fitted D (one line per n)".into();
     }
     Block::Figure(Figure {
         id: "kiln_fig6_profiles".into(),
