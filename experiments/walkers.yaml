@@ -4,12 +4,8 @@
 name: walkers
 study: random_walkers
 description: Random walkers with known D; the fit must recover it.
-parameters:
-  walkers: {default: 4000, min: 1}
-  D: {default: 1.0e-3, unit: m^2/s, min: 0.0}
-  dt: {default: 0.01, unit: s, min: 0.0}
-  steps: {default: 200, min: 1}
-  frame_every: {default: 10, min: 1}
+# Parameters (declared in crates/studies/src/walkers/params.rs; `repro
+# schema` lists them) are at their defaults: 4,000 walkers, 200 steps of 0.01 s.
 grid:
   cartesian:
     D: [1.0e-3, 2.0e-3, 4.0e-3]

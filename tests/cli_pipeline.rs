@@ -24,7 +24,7 @@ fn walkers(dir: &Path, ds: &str, walkers: u64, steps: u64) {
     std::fs::write(
         dir.join("experiments/walkers.yaml"),
         format!(
-            "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: {{default: {walkers}, min: 1}}\n  D: {{default: 1.0e-3, min: 0.0}}\n  dt: 0.01\n  steps: {{default: {steps}, min: 1}}\n  frame_every: 10\ngrid:\n  cartesian:\n    D: [{ds}]\n  replicates: 2\n"
+            "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: {walkers}\n  D: 1.0e-3\n  dt: 0.01\n  steps: {steps}\n  frame_every: 10\ngrid:\n  cartesian:\n    D: [{ds}]\n  replicates: 2\n"
         ),
     )
     .unwrap();
@@ -221,19 +221,20 @@ fn spec_errors(pipeline: &str, experiment: &str) -> String {
 #[test]
 fn spec_errors_are_all_reported_with_file_line_and_key() {
     let pipeline = "experiments:\n  - experiments/walkers.yaml\n  - experiments/missing.yaml\ndefault_profile: quick\nreprot: report/\n";
-    let experiment = "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: {default: 100, min: 1}\n  D: {default: 1.0e-3, min: 0.0}\n  dt: 0.01\n  steps: 10\n  frame_every: 5\ngrid:\n  cartesian:\n    D: [1.0e-3, -2.0e-3]\n    walker: [10]\nprofiles:\n  smoke: {walkers: -5}\n  quik: {}\nstages: [simulate, analyze]\n";
+    let experiment = "name: walkers\nstudy: random_walkers\nparameters:\n  walkers: 100.5\n  D: 1.0e-3\n  dt: 0.01\n  steps: 10\n  frame_every: 5\ngrid:\n  cartesian:\n    D: [1.0e-3, -2.0e-3]\n    walker: [10]\nprofiles:\n  smoke: {walkers: -5}\n  quik: {}\nstages: [simulate, analyze]\n";
     let err = spec_errors(pipeline, experiment);
     for needle in [
         "pipeline.yaml:3:5: `experiments[1]`: cannot read",
         "pipeline.yaml:5:1: `reprot`: unknown key; did you mean `report`?",
+        "walkers.yaml:4:12: `parameters.walkers`: `walkers` is an integer parameter, got a float (100.5)",
         "walkers.yaml:11:",
-        "`grid.cartesian.D[1]`: D = -0.002 is out of range [0, inf]",
-        "`grid.cartesian.walker`: unknown parameter; did you mean `walkers`?",
-        "`profiles.smoke.walkers`: walkers = -5 is out of range [1, inf]",
+        "`grid.cartesian.D[1]`: `D` = -0.002 is out of range [0, inf]",
+        "`grid.cartesian.walker`: unknown parameter of study `random_walkers`; did you mean `walkers`?",
+        "`profiles.smoke.walkers`: `walkers` = -5 is out of range [1, inf]",
         "`profiles.quik`: unknown profile; did you mean `quick`?",
         "`stages[1]`: unknown stage `analyze` of study `random_walkers`",
         "did you mean `analyse`?",
-        "7 problem(s)",
+        "8 problem(s)",
     ] {
         assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
     }
@@ -266,7 +267,17 @@ fn schema_and_dag_commands() {
     walkers(&d, "1.0e-3", 100, 10);
     let o = repro(&d).arg("schema").output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["properties"]["study"]["enum"][0], "random_walkers");
+    // one branch per study, from its declarations
+    let branches = v["oneOf"].as_array().unwrap();
+    let w = branches
+        .iter()
+        .find(|b| b["properties"]["study"]["const"] == "random_walkers")
+        .unwrap();
+    let walkers = &w["properties"]["parameters"]["properties"]["walkers"];
+    assert_eq!(walkers["type"], "integer");
+    assert_eq!(walkers["minimum"], 1.0);
+    assert_eq!(w["properties"]["parameters"]["properties"]["D"]["type"], "number");
+    assert!(branches.iter().any(|b| b["properties"]["study"]["const"] == "rotary_kiln"));
     let o = repro(&d).args(["dag", "--format", "dot"]).output().unwrap();
     let dot = String::from_utf8_lossy(&o.stdout);
     assert!(

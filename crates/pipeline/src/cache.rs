@@ -136,6 +136,54 @@ impl KeyParts {
     }
 }
 
+/// A completed task's record (`tasks/<key>.json`), read back typed.
+#[derive(Clone, Debug)]
+pub struct TaskRecord {
+    pub id: String,
+    pub key: String,
+    pub parts: KeyParts,
+    /// Output name → content hash.
+    pub outputs: BTreeMap<String, String>,
+    /// Where and when it ran (free-form JSON, copied into provenance files).
+    pub provenance: Value,
+    /// The record as stored.
+    pub raw: Value,
+}
+
+impl TaskRecord {
+    pub fn parse(text: &str) -> Result<TaskRecord, String> {
+        let raw: Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        TaskRecord::from_json(raw)
+    }
+    pub fn from_json(raw: Value) -> Result<TaskRecord, String> {
+        let s = |k: &str| {
+            raw[k]
+                .as_str()
+                .map(String::from)
+                .ok_or_else(|| format!("no `{k}`"))
+        };
+        let outputs = raw["outputs"]
+            .as_object()
+            .ok_or("no `outputs`")?
+            .iter()
+            .map(|(k, v)| {
+                v.as_str()
+                    .filter(|h| h.len() >= 2 && h.bytes().all(|b| b.is_ascii_hexdigit()))
+                    .map(|h| (k.clone(), h.to_string()))
+                    .ok_or_else(|| format!("output `{k}` has no content hash"))
+            })
+            .collect::<Result<_, String>>()?;
+        Ok(TaskRecord {
+            id: s("id")?,
+            key: s("key")?,
+            parts: KeyParts::from_json(&raw["parts"]).ok_or("no key parts")?,
+            outputs,
+            provenance: raw["provenance"].clone(),
+            raw,
+        })
+    }
+}
+
 /// The `.repro/` directory.
 pub struct Cache {
     pub dir: PathBuf,
@@ -168,50 +216,37 @@ impl Cache {
         self.dir.join("failed").join(format!("{key}.log"))
     }
 
-    /// The record of a completed task with this key, if its outputs are all present.
-    pub fn record(&self, key: &str) -> Option<Value> {
-        let text = std::fs::read_to_string(self.record_path(key)).ok()?;
-        let v: Value = serde_json::from_str(&text).ok()?;
-        let outs = v["outputs"].as_object()?;
-        outs.values()
-            .all(|h| h.as_str().is_some_and(|h| self.object_path(h).is_file()))
-            .then_some(v)
+    /// The record of a completed task with this key, if its outputs are all
+    /// present. A record that cannot be read as one is reported on stderr
+    /// and treated as missing (the task runs again and rewrites it).
+    pub fn record(&self, key: &str) -> Option<TaskRecord> {
+        let path = self.record_path(key);
+        let text = std::fs::read_to_string(&path).ok()?;
+        match TaskRecord::parse(&text) {
+            Ok(r) => r
+                .outputs
+                .values()
+                .all(|h| self.object_path(h).is_file())
+                .then_some(r),
+            Err(why) => {
+                eprintln!(
+                    "warning: task record {} is corrupt ({why}); treating the task as not run",
+                    path.display()
+                );
+                None
+            }
+        }
     }
 
     /// The latest record of a task id (any key).
-    pub fn last(&self, id: &str) -> Option<Value> {
+    pub fn last(&self, id: &str) -> Option<TaskRecord> {
         let text = std::fs::read_to_string(self.last_path(id)).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-
-    /// Move every file of `dir` into the object store; returns name → hash.
-    pub fn ingest(&self, dir: &Path) -> std::io::Result<BTreeMap<String, String>> {
-        let mut out = BTreeMap::new();
-        let mut entries: Vec<_> = std::fs::read_dir(dir)?.collect::<Result<_, _>>()?;
-        entries.sort_by_key(|e| e.file_name());
-        for e in entries {
-            let path = e.path();
-            if !path.is_file() {
-                continue;
-            }
-            let name = e.file_name().to_string_lossy().to_string();
-            if name.ends_with(".tmp") {
-                continue;
-            }
-            let h = store::hash_file(&path)?;
-            let dest = self.object_path(&h);
-            if !dest.exists() {
-                std::fs::create_dir_all(dest.parent().unwrap())?;
-                std::fs::rename(&path, &dest)?;
-            }
-            out.insert(name, h);
-        }
-        Ok(out)
+        TaskRecord::parse(&text).ok()
     }
 
     /// Write the record (last, atomically) and the per-id pointer.
     pub fn commit(&self, key: &str, id: &str, record: &Value) -> Result<(), store::StoreError> {
-        let bytes = serde_json::to_vec_pretty(record).expect("json");
+        let bytes = serde_json::to_vec_pretty(record).unwrap_or_default();
         store::write_atomic(&self.record_path(key), &bytes)?;
         store::write_atomic(&self.last_path(id), &bytes)?;
         let _ = std::fs::remove_file(self.failed_path(key));
@@ -252,22 +287,47 @@ impl Cache {
     }
 }
 
+/// Why the store's lock could not be taken.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    #[error(
+        "the store is locked by process {pid} on this host ({host}), another `repro` run; wait for it to finish (lock file {path})"
+    )]
+    Held { path: String, pid: u32, host: String },
+    #[error(
+        "the store is locked by process {pid} on host {host}; if no `repro` runs there any more, remove {path}"
+    )]
+    OtherHost { path: String, pid: u32, host: String },
+    #[error("lock file {path}: {message}")]
+    Unusable { path: String, message: String },
+}
+
 /// An exclusive lock on the store: `.repro/lock` holds "pid host".
 pub struct Lock {
     path: PathBuf,
+    /// Set when a stale lock was taken over (say so to the user).
+    pub notice: Option<String>,
 }
 
 fn host() -> String {
     std::fs::read_to_string("/etc/hostname")
         .map(|s| s.trim().to_string())
-        .unwrap_or_else(|_| "unknown-host".into())
+        .ok()
+        .filter(|h| !h.is_empty() && !h.contains(char::is_whitespace))
+        .unwrap_or_else(|| "unknown-host".into())
 }
 
 impl Lock {
-    /// Take the lock; if another live process holds it, say who.
-    pub fn acquire(cache: &Cache) -> Result<Lock, String> {
+    /// Take the lock. A lock held by a live process on this host, or by any
+    /// process on another host (whose liveness cannot be seen from here), is
+    /// an error naming the holder; an empty or unreadable lock file, or one
+    /// held by a dead process on this host (kill -9), is taken over, with a
+    /// notice.
+    pub fn acquire(cache: &Cache) -> Result<Lock, LockError> {
         let path = cache.dir.join("lock");
-        for _ in 0..2 {
+        let shown = path.display().to_string();
+        let mut notice = None;
+        for _ in 0..3 {
             match std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)
@@ -275,31 +335,66 @@ impl Lock {
             {
                 Ok(mut f) => {
                     use std::io::Write;
-                    let _ = writeln!(f, "{} {}", std::process::id(), host());
-                    return Ok(Lock { path });
+                    writeln!(f, "{} {}", std::process::id(), host())
+                        .and_then(|_| f.sync_all())
+                        .map_err(|e| LockError::Unusable {
+                            path: shown.clone(),
+                            message: e.to_string(),
+                        })?;
+                    return Ok(Lock { path, notice });
                 }
-                Err(_) => {
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    if path.is_dir() {
+                        return Err(LockError::Unusable {
+                            path: shown,
+                            message: "is a directory, not a lock file; remove it".into(),
+                        });
+                    }
                     let text = std::fs::read_to_string(&path).unwrap_or_default();
                     let mut it = text.split_whitespace();
                     let pid: Option<u32> = it.next().and_then(|p| p.parse().ok());
-                    let h = it.next().unwrap_or("").to_string();
-                    let alive = pid.is_some_and(|p| Path::new(&format!("/proc/{p}")).exists())
-                        || h != host();
-                    if alive {
-                        return Err(format!(
-                            "the store {} is locked by process {} on host {} (another `repro run`); wait for it to finish or remove {} if it is gone",
-                            cache.dir.display(),
-                            pid.map_or("?".into(), |p| p.to_string()),
-                            if h.is_empty() { "?" } else { &h },
-                            path.display()
-                        ));
+                    let h = it.next().map(String::from);
+                    match (pid, h) {
+                        (Some(pid), Some(h)) if h != host() => {
+                            return Err(LockError::OtherHost {
+                                path: shown,
+                                pid,
+                                host: h,
+                            });
+                        }
+                        (Some(pid), Some(h)) if Path::new(&format!("/proc/{pid}")).exists() => {
+                            return Err(LockError::Held {
+                                path: shown,
+                                pid,
+                                host: h,
+                            });
+                        }
+                        (Some(pid), Some(_)) => {
+                            notice = Some(format!(
+                                "took over the lock {shown} of process {pid}, which is no longer running"
+                            ))
+                        }
+                        _ => {
+                            notice = Some(format!(
+                                "took over the lock {shown}, which named no holder ({:?})",
+                                text.trim()
+                            ))
+                        }
                     }
-                    // stale lock of a dead process (e.g. kill -9): take it over
                     let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => {
+                    return Err(LockError::Unusable {
+                        path: shown,
+                        message: e.to_string(),
+                    });
                 }
             }
         }
-        Err(format!("could not take the lock {}", path.display()))
+        Err(LockError::Unusable {
+            path: shown,
+            message: "could not be taken (another process keeps recreating it)".into(),
+        })
     }
 }
 

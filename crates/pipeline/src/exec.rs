@@ -3,14 +3,15 @@
 //! `sbatch --dependency` against a shared store and run them with
 //! `repro run --only <id>` on the nodes).
 
-use crate::cache::{Cache, KeyParts, hostname};
+use crate::cache::{Cache, KeyParts, TaskRecord};
+use crate::error::PipelineError;
 use crate::plan::{Plan, Task};
-use crate::stage::{Input, StageContext};
+use crate::runner::{RunTask, publish_tree, run_task};
+use crate::stage::{Input, Scope};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 /// Where a task stands.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,6 +44,39 @@ pub struct TaskStatus {
     pub parts: Option<KeyParts>,
 }
 
+/// The root of the workspace of a store (`.repro/`'s parent).
+fn root_of(cache: &Cache) -> &Path {
+    cache.dir.parent().unwrap_or(Path::new("."))
+}
+
+/// What the finale reads: the published files of its dependencies as they
+/// are under `results/` (each table and its provenance), keyed by their path
+/// under the workspace. A file that is not there is simply not an input (the
+/// report says what is missing).
+pub fn finale_inputs(task: &Task, plan: &Plan, root: &Path) -> (BTreeMap<String, String>, Vec<Input>) {
+    let mut keys = BTreeMap::new();
+    let mut inputs = vec![];
+    for &d in &task.deps {
+        let dt = &plan.tasks[d];
+        for table in dt.stage.published() {
+            let rel = format!("results/{}/{}", dt.experiment, table.file);
+            for rel in [rel.clone(), format!("{rel}.provenance.json")] {
+                let path = root.join(&rel);
+                if let Ok(h) = store::hash_file(&path) {
+                    keys.insert(rel.clone(), h);
+                    inputs.push(Input {
+                        task: dt.id.clone(),
+                        name: rel,
+                        path,
+                        params: dt.params.clone(),
+                    });
+                }
+            }
+        }
+    }
+    (keys, inputs)
+}
+
 /// Output hashes of a task's dependencies (keyed `task:name`) and the inputs
 /// to hand to the stage, or the first dependency whose outputs are not known.
 fn input_hashes<'a>(
@@ -57,6 +91,9 @@ fn input_hashes<'a>(
         let Some(outs) = outputs(d) else {
             return Err(dt.id.clone());
         };
+        if task.stage.scope() == Scope::Finale {
+            continue;
+        }
         for (name, h) in outs {
             keys.insert(format!("{}:{name}", dt.id), h.clone());
             inputs.push(Input {
@@ -70,15 +107,20 @@ fn input_hashes<'a>(
     Ok((keys, inputs))
 }
 
-fn outputs_of(record: &Value) -> BTreeMap<String, String> {
-    record["outputs"]
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .map(|(k, v)| (k.clone(), v.as_str().unwrap_or("").to_string()))
-                .collect()
-        })
-        .unwrap_or_default()
+/// The key inputs of task `k` given its dependencies' outputs: the upstream
+/// outputs, or for the finale the published files.
+fn key_inputs<'a>(
+    plan: &Plan,
+    k: usize,
+    cache: &Cache,
+    outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
+) -> Result<(BTreeMap<String, String>, Vec<Input>), String> {
+    let t = &plan.tasks[k];
+    let r = input_hashes(t, plan, outputs)?;
+    if t.stage.scope() == Scope::Finale {
+        return Ok(finale_inputs(t, plan, root_of(cache)));
+    }
+    Ok(r)
 }
 
 /// The state of every task, with the reason for each one that is not fresh.
@@ -87,7 +129,7 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
     let mut out = vec![];
     for (k, t) in plan.tasks.iter().enumerate() {
         let last = cache.last(&t.id);
-        let (state, reason, key, parts) = match input_hashes(t, plan, |d| outputs[d].as_ref()) {
+        let (state, reason, key, parts) = match key_inputs(plan, k, cache, |d| outputs[d].as_ref()) {
             Err(up) => {
                 let st = if last.is_some() {
                     State::Stale
@@ -100,7 +142,7 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
                 let parts = KeyParts::of(t, ins);
                 let key = parts.key();
                 if let Some(rec) = cache.record(&key) {
-                    outputs[k] = Some(outputs_of(&rec));
+                    outputs[k] = Some(rec.outputs);
                     (State::Fresh, String::new(), Some(key), Some(parts))
                 } else if cache.failed_path(&key).is_file() {
                     let log = std::fs::read_to_string(cache.failed_path(&key)).unwrap_or_default();
@@ -110,10 +152,8 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
                         Some(key),
                         Some(parts),
                     )
-                } else if let Some(old) =
-                    last.as_ref().and_then(|l| KeyParts::from_json(&l["parts"]))
-                {
-                    let d = parts.diff(&old);
+                } else if let Some(old) = last.as_ref().map(|l| &l.parts) {
+                    let d = parts.diff(old);
                     let reason = if d.is_empty() {
                         "outputs missing from the store".to_string()
                     } else {
@@ -180,6 +220,8 @@ pub struct RunSummary {
     /// (task id, error, log path) of each failure.
     pub failures: Vec<(String, String, PathBuf)>,
     pub published: Vec<PathBuf>,
+    /// What happened to the finale (the report), when the plan has one and it was selected.
+    pub finale: Option<Outcome>,
 }
 
 /// Runs a plan against a store.
@@ -194,11 +236,19 @@ pub trait Executor {
     ) -> RunSummary;
 }
 
-/// Matches `pattern` (substring, `*` wildcards) against a task id.
-pub fn matches(pattern: &str, id: &str) -> bool {
-    // the pieces between `*`s must appear in order, anywhere in the id
-    let mut rest = id;
-    for piece in pattern.split('*').filter(|p| !p.is_empty()) {
+/// Whether `pattern` (a glob: `*` matches any run of characters, `/`
+/// included) matches the whole task id.
+pub fn glob_matches(pattern: &str, id: &str) -> bool {
+    let pieces: Vec<&str> = pattern.split('*').collect();
+    if pieces.len() == 1 {
+        return pattern == id;
+    }
+    let (first, last) = (pieces[0], pieces[pieces.len() - 1]);
+    if !id.starts_with(first) || id.len() < first.len() + last.len() || !id.ends_with(last) {
+        return false;
+    }
+    let mut rest = &id[first.len()..id.len() - last.len()];
+    for piece in &pieces[1..pieces.len() - 1] {
         match rest.find(piece) {
             Some(i) => rest = &rest[i + piece.len()..],
             None => return false,
@@ -207,34 +257,76 @@ pub fn matches(pattern: &str, id: &str) -> bool {
     true
 }
 
-/// The tasks selected by `--only` and everything upstream of them.
-pub fn selection(plan: &Plan, only: Option<&str>) -> Vec<bool> {
+/// The tasks `--only PATTERN` names: the task whose id is exactly the
+/// pattern; else, for a pattern with `*`, every id the glob matches as a
+/// whole; else every id that contains the pattern (`--only walkers`).
+pub fn matching(plan: &Plan, pattern: &str) -> Vec<bool> {
+    let ids = plan.tasks.iter().map(|t| t.id.as_str());
+    if let Some(k) = plan.tasks.iter().position(|t| t.id == pattern) {
+        return (0..plan.tasks.len()).map(|j| j == k).collect();
+    }
+    if pattern.contains('*') {
+        ids.map(|id| glob_matches(pattern, id)).collect()
+    } else {
+        ids.map(|id| id.contains(pattern)).collect()
+    }
+}
+
+/// `--only` selected no task.
+#[derive(Debug, thiserror::Error)]
+#[error("--only {pattern}: no task matches (ids look like `{example}`; see `repro status`)")]
+pub struct NoMatch {
+    pub pattern: String,
+    pub example: String,
+}
+
+/// The tasks selected by `--only` and everything upstream of them; the
+/// finale (the report) is selected with any task it follows.
+pub fn selection(plan: &Plan, only: Option<&str>) -> Result<Vec<bool>, NoMatch> {
     let n = plan.tasks.len();
     let Some(pat) = only else {
-        return vec![true; n];
+        return Ok(vec![true; n]);
     };
+    let hit = matching(plan, pat);
+    if !hit.contains(&true) {
+        return Err(NoMatch {
+            pattern: pat.to_string(),
+            example: plan.tasks.first().map_or(String::new(), |t| t.id.clone()),
+        });
+    }
     // every dependency has a smaller plan index than its dependant (the plan
-    // is built in dependency order), so one backward sweep closes the set
+    // is built in dependency order), so one backward sweep closes the set;
+    // the finale reads results/ as they are and pulls in nothing
     let mut sel = vec![false; n];
     for k in (0..n).rev() {
-        if matches(pat, &plan.tasks[k].id) || sel[k] {
+        let finale = plan.tasks[k].stage.scope() == Scope::Finale;
+        if hit[k] || sel[k] {
             sel[k] = true;
-            for &d in &plan.tasks[k].deps {
-                sel[d] = true;
+            if !finale {
+                for &d in &plan.tasks[k].deps {
+                    sel[d] = true;
+                }
             }
         }
     }
-    sel
+    for k in 0..n {
+        if plan.tasks[k].stage.scope() == Scope::Finale
+            && plan.tasks[k].deps.iter().any(|&d| sel[d])
+        {
+            sel[k] = true;
+        }
+    }
+    Ok(sel)
 }
 
-fn now() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs_f64())
-        .unwrap_or(0.0)
+/// Whether `--force` applies to task `k` (all selected tasks, or with
+/// `--only` just the ones the pattern names).
+fn forced(opts: &RunOptions, hit: &Option<Vec<bool>>, k: usize) -> bool {
+    opts.force && hit.as_ref().is_none_or(|h| h[k])
 }
 
-fn git_commit(root: &Path) -> Option<String> {
+/// HEAD of the git work tree at `root`, `-dirty` when tracked files changed.
+pub fn git_commit(root: &Path) -> Option<String> {
     let o = std::process::Command::new("git")
         .arg("-C")
         .arg(root)
@@ -255,33 +347,33 @@ fn git_commit(root: &Path) -> Option<String> {
     Some(if dirty { format!("{head}-dirty") } else { head })
 }
 
-/// Runs tasks on this machine, several at a time within the thread budget.
-pub struct LocalExecutor;
-
-enum Slot {
-    Waiting,
-    Running,
-    Done(BTreeMap<String, String>),
-    Failed,
-}
+/// Files the finale owns in its directory (stale ones are removed).
+const FINALE_OWNED: &[&str] = &[".svg", ".png"];
 
 /// Copy the task's published outputs to `results/<experiment>/` with their
-/// provenance. A task that just ran always writes its provenance; a cached one
-/// skips files that already hold its bytes, task and profile.
+/// provenance (the finale's to the report directory). A task that just ran
+/// always writes its provenance; a cached one skips files that already hold
+/// its bytes, task and profile.
 fn publish(
     plan: &Plan,
     k: usize,
-    parts: &KeyParts,
-    record: &Value,
+    record: &TaskRecord,
     cache: &Cache,
     root: &Path,
     just_ran: bool,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, PipelineError> {
     let task = &plan.tasks[k];
+    let parts = &record.parts;
+    if task.stage.scope() == Scope::Finale {
+        return match &plan.finale_dir {
+            Some(dir) => publish_tree(cache, &record.outputs, dir, FINALE_OWNED),
+            None => Ok(vec![]),
+        };
+    }
     if task.stage.published().is_empty() {
         return Ok(vec![]);
     }
-    let outputs = outputs_of(record);
+    let outputs = &record.outputs;
     // wall time of this result and everything upstream, as their records say
     // (a cached task counts the time it took when it ran)
     let mut upstream = vec![false; k + 1];
@@ -294,18 +386,19 @@ fn publish(
         for &d in &plan.tasks[j].deps {
             upstream[d] = true;
         }
-        let rec = if j == k {
-            Some(record.clone())
+        let prov = if j == k {
+            Some(record.provenance.clone())
         } else {
-            cache.last(&plan.tasks[j].id)
+            cache.last(&plan.tasks[j].id).map(|r| r.provenance)
         };
-        pipeline_wall += rec
-            .and_then(|r| r["provenance"]["wall_seconds"].as_f64())
+        pipeline_wall += prov
+            .and_then(|p| p["wall_seconds"].as_f64())
             .unwrap_or(0.0);
     }
     let mut published = vec![];
-    for name in task.stage.published() {
-        let Some(h) = outputs.get(*name) else {
+    for table in task.stage.published() {
+        let name = table.file;
+        let Some(h) = outputs.get(name) else {
             continue;
         };
         let dir = root.join("results").join(&task.experiment);
@@ -320,10 +413,10 @@ fn publish(
             "seed": parts.seed,
             "code_fingerprint": parts.code,
             "inputs": parts.inputs,
-            "provenance": record["provenance"],
+            "provenance": record.provenance,
             "pipeline_wall_seconds": pipeline_wall,
         });
-        let prov = serde_json::to_string_pretty(&prov).unwrap();
+        let prov = serde_json::to_string_pretty(&prov).unwrap_or_default();
         // the same bytes from the same task under the same profile: leave both
         // files alone (the timings in the provenance are not compared: they
         // are read back from JSON and need not round-trip exactly)
@@ -340,97 +433,67 @@ fn publish(
         if same {
             continue;
         }
-        let bytes = std::fs::read(cache.object_path(h)).map_err(|e| e.to_string())?;
-        store::write_atomic(&dest, &bytes).map_err(|e| e.to_string())?;
-        store::write_atomic(&pdest, prov.as_bytes()).map_err(|e| e.to_string())?;
+        let src = cache.object_path(h);
+        let bytes = std::fs::read(&src).map_err(|source| PipelineError::Io {
+            path: src.display().to_string(),
+            source,
+        })?;
+        store::write_atomic(&dest, &bytes)?;
+        store::write_atomic(&pdest, prov.as_bytes())?;
         published.push(dest);
     }
     Ok(published)
 }
 
-impl LocalExecutor {
-    #[allow(clippy::too_many_arguments)]
-    fn run_one(
-        parts: &KeyParts,
-        key: &str,
-        inputs: &[Input],
-        cache: &Cache,
-        root: &Path,
-        threads: usize,
-        obs: &dyn Observer,
-        commit: &Option<String>,
-        plan: &Plan,
-        k: usize,
-    ) -> Result<(BTreeMap<String, String>, Vec<PathBuf>), String> {
-        let task = &plan.tasks[k];
-        let tmp = cache
-            .dir
-            .join("tmp")
-            .join(format!("{key}.{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
-        let inputs: Vec<Input> = inputs
-            .iter()
-            .map(|i| {
-                let mut i = i.clone();
-                i.path = cache.object_path(&parts.inputs[&format!("{}:{}", i.task, i.name)]);
-                i
-            })
-            .collect();
-        let started = now();
-        let t0 = Instant::now();
-        let progress = |f: f64| obs.progress(&task.id, f);
-        let ctx = StageContext {
-            task_id: &task.id,
-            params: &task.params,
-            seed: task.seed,
-            inputs: &inputs,
-            out_dir: &tmp,
-            threads,
-            progress: &progress,
-        };
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task.stage.run(&ctx)));
-        let wall = t0.elapsed().as_secs_f64();
-        match r {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => {
-                let _ = std::fs::remove_dir_all(&tmp);
-                return Err(e.to_string());
-            }
-            Err(p) => {
-                let _ = std::fs::remove_dir_all(&tmp);
-                let msg = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_else(|| "panic".into());
-                return Err(format!("stage panicked: {msg}"));
-            }
+/// Run task `k` (cached or not) through the one runner and publish it: what
+/// the local executor does per task, and `repro report` for the finale.
+/// Returns its outputs, whether it ran, and the files published.
+#[allow(clippy::too_many_arguments)]
+pub fn run_and_publish(
+    plan: &Plan,
+    k: usize,
+    parts: &KeyParts,
+    inputs: &[Input],
+    cache: &Cache,
+    root: &Path,
+    force: bool,
+    opts: &RunTask,
+) -> Result<(BTreeMap<String, String>, bool, Vec<PathBuf>), PipelineError> {
+    let key = parts.key();
+    if !force {
+        if let Some(rec) = cache.record(&key) {
+            let published = publish(plan, k, &rec, cache, root, false)?;
+            return Ok((rec.outputs, false, published));
         }
-        let outputs = cache.ingest(&tmp).map_err(|e| e.to_string())?;
-        let _ = std::fs::remove_dir_all(&tmp);
-        let record = json!({
-            "id": task.id,
-            "stage": task.stage_name,
-            "key": key,
-            "parts": parts.to_json(),
-            "outputs": outputs,
-            "provenance": {
-                "started_unix": started,
-                "finished_unix": now(),
-                "wall_seconds": wall,
-                "threads": threads,
-                "host": hostname(),
-                "git_commit": commit,
-                "tool_version": env!("CARGO_PKG_VERSION"),
-            },
-        });
-        cache
-            .commit(key, &task.id, &record)
-            .map_err(|e| e.to_string())?;
-        let published = publish(plan, k, parts, &record, cache, root, true)?;
-        Ok((outputs, published))
     }
+    // the stage reads its inputs from the store (the finale's are files in results/)
+    let inputs: Vec<Input> = inputs
+        .iter()
+        .map(|i| {
+            let mut i = i.clone();
+            if let Some(h) = parts.inputs.get(&format!("{}:{}", i.task, i.name)) {
+                i.path = cache.object_path(h);
+            }
+            i
+        })
+        .collect();
+    let run = run_task(cache, &plan.tasks[k], parts, &inputs, opts)?;
+    let rec = TaskRecord::from_json(run.record).map_err(|message| PipelineError::Object {
+        hash: key.clone(),
+        message,
+    })?;
+    let published = publish(plan, k, &rec, cache, root, true)?;
+    Ok((run.outputs, true, published))
+}
+
+/// Runs tasks on this machine, several at a time within the thread budget.
+pub struct LocalExecutor;
+
+enum Slot {
+    Waiting,
+    Running,
+    Done(BTreeMap<String, String>),
+    Failed,
 }
 
 impl Executor for LocalExecutor {
@@ -444,7 +507,9 @@ impl Executor for LocalExecutor {
     ) -> RunSummary {
         let n = plan.tasks.len();
         let jobs = opts.jobs.max(1);
-        let sel = selection(plan, opts.only.as_deref());
+        // the CLI checks the pattern first (an empty selection is an input error)
+        let sel = selection(plan, opts.only.as_deref()).unwrap_or_else(|_| vec![false; n]);
+        let hit = opts.only.as_deref().map(|p| matching(plan, p));
         let commit = git_commit(root);
         let mut dependents: Vec<Vec<usize>> = vec![vec![]; n];
         let mut remaining = vec![0usize; n];
@@ -452,8 +517,9 @@ impl Executor for LocalExecutor {
             if !sel[k] {
                 continue;
             }
-            remaining[k] = t.deps.len();
-            for &d in &t.deps {
+            // the finale waits for the selected tasks it follows only
+            for &d in t.deps.iter().filter(|&&d| sel[d]) {
+                remaining[k] += 1;
                 dependents[d].push(k);
             }
         }
@@ -527,76 +593,75 @@ impl Executor for LocalExecutor {
                             return;
                         };
                         let t = &plan.tasks[k];
-                        // inputs: the outputs of the (done) dependencies
+                        // inputs: the outputs of the (done) dependencies; the
+                        // finale's: the files published under results/
                         let slots = &g.slots;
-                        let (ins, inputs) = input_hashes(t, plan, |d| {
-                            if let Slot::Done(o) = &slots[d] {
-                                Some(o)
-                            } else {
-                                None
-                            }
-                        })
-                        .expect("dependencies are done");
+                        let (ins, inputs) = if t.stage.scope() == Scope::Finale {
+                            finale_inputs(t, plan, root)
+                        } else {
+                            input_hashes(t, plan, |d| {
+                                if let Slot::Done(o) = &slots[d] {
+                                    Some(o)
+                                } else {
+                                    None
+                                }
+                            })
+                            .unwrap_or_default()
+                        };
                         g.slots[k] = Slot::Running;
                         g.running += 1;
                         let waiting = g.ready.len();
+                        let threads = (jobs / (g.running + waiting).clamp(1, jobs)).max(1);
                         drop(g);
                         let parts = KeyParts::of(t, ins);
                         let key = parts.key();
-                        // --force re-runs the selected tasks; with --only, just the matching
-                        // ones (their upstream is used from the cache when fresh)
-                        let forced =
-                            opts.force && opts.only.as_deref().is_none_or(|p| matches(p, &t.id));
-                        if !forced {
-                            if let Some(rec) = cache.record(&key) {
-                                // a cached result is published again when results/
-                                // holds another one (e.g. after another profile ran)
-                                let published = publish(plan, k, &parts, &rec, cache, root, false);
-                                let mut g = shared.lock().unwrap();
-                                g.running -= 1;
-                                // its outputs are in the store either way, so its
-                                // dependants go on; a failed publish is a failure
-                                // (results/ would hold a stale file)
-                                match published {
-                                    Ok(p) => {
-                                        g.summary.cached += 1;
-                                        g.summary.published.extend(p);
-                                        obs.finished(&t.id, &Outcome::Cached);
-                                    }
-                                    Err(e) => {
-                                        let e = format!("publishing the cached result: {e}");
-                                        let log = cache.failed_path(&key);
-                                        let _ = std::fs::write(&log, format!("{e}\n"));
-                                        g.summary.failed += 1;
-                                        g.summary.failures.push((t.id.clone(), e.clone(), log));
-                                        if !opts.keep_going {
-                                            g.stop = true;
-                                        }
-                                        obs.finished(&t.id, &Outcome::Failed(e));
-                                    }
-                                }
-                                settle(&mut g, k, Some(outputs_of(&rec)));
-                                cv.notify_all();
-                                continue;
-                            }
+                        let force = forced(opts, &hit, k);
+                        let cached = !force && cache.record(&key).is_some();
+                        if !cached {
+                            obs.started(&t.id, threads);
                         }
-                        // share the budget between what runs now and what is ready
-                        let running = shared.lock().unwrap().running;
-                        let threads = (jobs / (running + waiting).clamp(1, jobs)).max(1);
-                        obs.started(&t.id, threads);
-                        let r = Self::run_one(
-                            &parts, &key, &inputs, cache, root, threads, obs, &commit, plan, k,
+                        let progress = |f: f64| obs.progress(&t.id, f);
+                        let r = run_and_publish(
+                            plan,
+                            k,
+                            &parts,
+                            &inputs,
+                            cache,
+                            root,
+                            force,
+                            &RunTask {
+                                threads,
+                                progress: &progress,
+                                git_commit: commit.as_deref(),
+                                commit: true,
+                            },
                         );
                         let mut g = shared.lock().unwrap();
                         g.running -= 1;
                         match r {
-                            Ok((o, published)) => {
-                                g.summary.ran += 1;
+                            Ok((o, ran, published)) => {
+                                if ran {
+                                    g.summary.ran += 1;
+                                } else {
+                                    g.summary.cached += 1;
+                                }
                                 g.summary.published.extend(published);
                                 settle(&mut g, k, Some(o));
-                                obs.finished(&t.id, &Outcome::Ran);
+                                let outcome = if ran { Outcome::Ran } else { Outcome::Cached };
+                                if t.stage.scope() == Scope::Finale {
+                                    g.summary.finale = Some(outcome.clone());
+                                }
+                                obs.finished(&t.id, &outcome);
                             }
                             Err(e) => {
+                                // a cached task whose publishing failed still has its
+                                // outputs in the store: its dependants go on
+                                let outputs = cached.then(|| cache.record(&key)).flatten();
+                                let e = if cached {
+                                    format!("publishing the cached result: {e}")
+                                } else {
+                                    e.to_string()
+                                };
                                 let log = cache.failed_path(&key);
                                 let _ = std::fs::write(&log, format!("{e}\n"));
                                 g.summary.failed += 1;
@@ -604,8 +669,11 @@ impl Executor for LocalExecutor {
                                 if !opts.keep_going {
                                     g.stop = true;
                                 }
+                                if t.stage.scope() == Scope::Finale {
+                                    g.summary.finale = Some(Outcome::Failed(e.clone()));
+                                }
                                 obs.finished(&t.id, &Outcome::Failed(e));
-                                settle(&mut g, k, None);
+                                settle(&mut g, k, outputs.map(|r| r.outputs));
                             }
                         }
                         cv.notify_all();

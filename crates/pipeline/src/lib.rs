@@ -4,8 +4,11 @@
 
 pub mod cache;
 pub mod exec;
-pub mod finale;
+pub mod maintain;
+pub mod error;
+pub mod runner;
 pub mod plan;
+pub mod schema;
 pub mod spec;
 pub mod stage;
 
@@ -16,4 +19,4 @@ pub use exec::{
 };
 pub use plan::{Plan, Task, plan};
 pub use spec::{PipelineSpec, SpecError, load};
-pub use stage::{Input, Param, Params, ParamsExt, Scope, Stage, StageContext, StageError, Study};
+pub use stage::{Input, Param, Params, Scope, Stage, StageContext, StageError, Study};

@@ -21,7 +21,12 @@ pub struct Task<'s> {
 pub struct Plan<'s> {
     pub profile: String,
     pub tasks: Vec<Task<'s>>,
+    /// Where the finale's (the report's) outputs are published.
+    pub finale_dir: Option<std::path::PathBuf>,
 }
+
+/// The id of the finale task.
+pub const FINALE_ID: &str = "report";
 
 /// Stage names of a study in dependency order, or the cycle.
 pub fn stage_order(study: &dyn Study) -> Result<Vec<&'static str>, Vec<String>> {
@@ -98,12 +103,15 @@ fn points(e: &Experiment, grid: &Grid) -> Vec<(Vec<(String, Param)>, u64)> {
 }
 
 /// Expand the pipeline for `profile`. Studies are looked up by name (the spec
-/// was checked against them).
+/// was checked against them). With `finale` (a [`Scope::Finale`] stage, the
+/// report) and a report directory in the spec, the plan ends with one task
+/// `report` after every task that publishes.
 pub fn plan<'s>(
     spec: &PipelineSpec,
     studies: &'s [Box<dyn Study>],
     profile: &str,
     stages: &'s mut Vec<Vec<(&'static str, Box<dyn Stage>)>>,
+    finale: Option<&'s dyn Stage>,
 ) -> Plan<'s> {
     // stage implementations live in `stages` so that tasks can borrow them
     stages.clear();
@@ -126,11 +134,7 @@ pub fn plan<'s>(
         let grid = prof
             .and_then(|p| p.grid.clone())
             .unwrap_or_else(|| e.grid.clone());
-        let mut base: Params = e
-            .params
-            .iter()
-            .map(|d| (d.name.clone(), d.default.clone()))
-            .collect();
+        let mut base: Params = e.params.clone();
         if let Some(p) = prof {
             for (k, v) in &p.set {
                 base.insert(k.clone(), v.clone());
@@ -203,6 +207,7 @@ pub fn plan<'s>(
                         });
                     }
                 }
+                Scope::Finale => {}
                 Scope::Aggregate => {
                     let mut deps = vec![];
                     for d in st.after() {
@@ -229,9 +234,25 @@ pub fn plan<'s>(
             }
         }
     }
+    let finale_dir = spec.report.clone().filter(|_| finale.is_some());
+    if let (Some(stage), Some(_)) = (finale, &finale_dir) {
+        let deps = (0..tasks.len())
+            .filter(|&k| !tasks[k].stage.published().is_empty())
+            .collect();
+        tasks.push(Task {
+            id: FINALE_ID.to_string(),
+            experiment: String::new(),
+            stage_name: FINALE_ID,
+            stage,
+            params: Params::new(),
+            seed: 0,
+            deps,
+        });
+    }
     Plan {
         profile: profile.to_string(),
         tasks,
+        finale_dir,
     }
 }
 
@@ -240,7 +261,7 @@ impl Plan<'_> {
     pub fn dot(&self) -> String {
         let mut s = String::from("digraph repro {\n  rankdir=LR;\n");
         for (k, t) in self.tasks.iter().enumerate() {
-            s.push_str(&format!("  t{k} [label=\"{}\"];\n", t.id));
+            s.push_str(&format!("  t{k} [label=\"{}\"];\n", t.id.replace('\\', "\\\\").replace('"', "\\\"")));
         }
         for (k, t) in self.tasks.iter().enumerate() {
             for d in &t.deps {
@@ -255,7 +276,7 @@ impl Plan<'_> {
     pub fn mermaid(&self) -> String {
         let mut s = String::from("flowchart LR\n");
         for (k, t) in self.tasks.iter().enumerate() {
-            s.push_str(&format!("  t{k}[\"{}\"]\n", t.id));
+            s.push_str(&format!("  t{k}[\"{}\"]\n", t.id.replace('"', "#quot;")));
         }
         for (k, t) in self.tasks.iter().enumerate() {
             for d in &t.deps {

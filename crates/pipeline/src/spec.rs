@@ -2,20 +2,10 @@
 //! every problem in every file is reported at once (file:line:col, key).
 
 use crate::stage::{Param, Params, Study};
+use contract::{ParamDecl, StudyDecl};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use yamlcheck::{Map, Node, Problems, Value};
-
-/// A declared parameter of an experiment.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ParamDecl {
-    pub name: String,
-    pub default: Param,
-    pub unit: String,
-    pub min: Option<f64>,
-    pub max: Option<f64>,
-    pub line: usize,
-}
 
 /// Grid of an experiment: a cartesian product of lists, zipped lists and replicates.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -40,7 +30,9 @@ pub struct Experiment {
     pub file: PathBuf,
     pub study: String,
     pub description: String,
-    pub params: Vec<ParamDecl>,
+    /// The study's parameters at their defaults, overridden by the
+    /// experiment's `parameters:` (each checked against its declaration).
+    pub params: Params,
     pub grid: Grid,
     pub profiles: BTreeMap<String, Profile>,
     pub stages: Vec<String>,
@@ -204,7 +196,7 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
     })
 }
 
-fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Grid {
+fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) -> Grid {
     let mut g = Grid {
         replicates: 1,
         ..Default::default()
@@ -212,7 +204,6 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
     let Some(mut m) = Map::open(n, path, p) else {
         return g;
     };
-    let names: Vec<&str> = decls.iter().map(|d| d.name.as_str()).collect();
     let read_lists =
         |key: &'static str, m: &mut Map, p: &mut Problems| -> Vec<(String, Vec<Param>)> {
             let mut out = vec![];
@@ -222,14 +213,7 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
             };
             for (k, v) in lm.entries() {
                 let kp = format!("{path}.{key}.{}", k.name);
-                let Some(decl) = decls.iter().find(|d| d.name == k.name) else {
-                    let hint = yamlcheck::did_you_mean(&k.name, &names);
-                    p.at(
-                        k.line,
-                        k.col,
-                        &kp,
-                        format!("unknown parameter{hint} (declared: {})", names.join(", ")),
-                    );
+                let Ok(decl) = declared(study, &k.name, k.line, k.col, &kp, p) else {
                     continue;
                 };
                 let Some(items) = v.as_seq() else {
@@ -245,16 +229,15 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
                 }
                 let mut vals = vec![];
                 for (i, it) in items.iter().enumerate() {
-                    match param_of(it) {
-                        Some(x) => {
-                            check_range(decl, &x, it, &format!("{kp}[{i}]"), p);
-                            vals.push(x)
+                    if let Some(x) = checked_value(decl, it, &format!("{kp}[{i}]"), p) {
+                        if key == "cartesian" && vals.contains(&x) {
+                            p.node(
+                                it,
+                                &format!("{kp}[{i}]"),
+                                format!("{} is listed twice (two tasks would share an id)", x.canonical()),
+                            );
                         }
-                        None => p.node(
-                            it,
-                            &format!("{kp}[{i}]"),
-                            format!("expected a scalar, found {}", it.kind()),
-                        ),
+                        vals.push(x);
                     }
                 }
                 if out.iter().any(|(n, _): &(String, Vec<Param>)| *n == k.name) {
@@ -283,6 +266,20 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
             }
         }
     }
+    // zipped points must differ (two equal points would give two tasks one id)
+    let nzip = g.zip.first().map_or(0, |z| z.1.len());
+    if g.zip.iter().all(|(_, v)| v.len() == nzip) {
+        let point = |i: usize| -> Vec<String> { g.zip.iter().map(|(_, v)| v[i].canonical()).collect() };
+        for i in 0..nzip {
+            if let Some(j) = (0..i).find(|&j| point(j) == point(i)) {
+                p.node(
+                    m.get("zip").unwrap_or(n),
+                    &format!("{path}.zip"),
+                    format!("points {j} and {i} are equal ({}): two tasks would share an id", point(i).join(", ")),
+                );
+            }
+        }
+    }
     for (name, _) in &g.zip {
         if g.cartesian.iter().any(|(c, _)| c == name) {
             p.node(
@@ -298,35 +295,59 @@ fn read_grid(n: &Node, path: &str, decls: &[ParamDecl], p: &mut Problems) -> Gri
     g
 }
 
-fn check_range(d: &ParamDecl, v: &Param, n: &Node, path: &str, p: &mut Problems) {
-    if let Some(x) = v.as_f64() {
-        if d.min.is_some_and(|lo| x < lo) || d.max.is_some_and(|hi| x > hi) {
-            p.node(
-                n,
+/// The declaration of parameter `name` of `study`; an unknown name is a
+/// problem (with a suggestion). `Ok(None)`: the study itself is unknown (that
+/// is reported once, at `study:`), so values are taken unchecked.
+fn declared(
+    study: Option<&StudyDecl>,
+    name: &str,
+    line: usize,
+    col: usize,
+    path: &str,
+    p: &mut Problems,
+) -> Result<Option<&'static ParamDecl>, ()> {
+    let Some(study) = study else {
+        return Ok(None);
+    };
+    match study.param(name) {
+        Some(d) => Ok(Some(d)),
+        None => {
+            let names: Vec<&str> = study.params.iter().map(|d| d.name).collect();
+            let hint = yamlcheck::did_you_mean(name, &names);
+            p.at(
+                line,
+                col,
                 path,
                 format!(
-                    "{} = {} is out of range [{}, {}]",
-                    d.name,
-                    v.canonical(),
-                    d.min.map_or("-inf".into(), |x| x.to_string()),
-                    d.max.map_or("inf".into(), |x| x.to_string())
+                    "unknown parameter of study `{}`{hint} (declared: {}; see `repro schema`)",
+                    study.name,
+                    names.join(", ")
                 ),
             );
+            Err(())
         }
     }
-    if std::mem::discriminant(v) != std::mem::discriminant(&d.default)
-        && !(v.as_f64().is_some() && d.default.as_f64().is_some())
-    {
-        p.node(
-            n,
-            path,
-            format!(
-                "{} expects the type of its default ({}), got {}",
-                d.name,
-                d.default.canonical(),
-                v.canonical()
-            ),
-        );
+}
+
+/// A scalar checked against its declaration (type, range, choices): the value
+/// in the declared type, or a problem at the node.
+fn checked_value(
+    decl: Option<&ParamDecl>,
+    n: &Node,
+    path: &str,
+    p: &mut Problems,
+) -> Option<Param> {
+    let Some(v) = param_of(n) else {
+        p.node(n, path, format!("expected a scalar, found {}", n.kind()));
+        return None;
+    };
+    let Some(decl) = decl else { return Some(v) };
+    match decl.check(&v) {
+        Ok(v) => Some(v),
+        Err(msg) => {
+            p.node(n, path, msg);
+            None
+        }
     }
 }
 
@@ -366,57 +387,41 @@ fn load_experiment(
         None => String::new(),
     };
     let description = m.str_opt("description", &mut p).unwrap_or("").to_string();
-    let mut params = vec![];
+    let decl: Option<&'static StudyDecl> = studies
+        .iter()
+        .find(|s| s.name() == study)
+        .map(|s| s.decl());
+    let mut params: Params = decl
+        .map(|d| {
+            d.params
+                .iter()
+                .map(|x| (x.name.to_string(), x.default.value()))
+                .collect()
+        })
+        .unwrap_or_default();
     if let Some(n) = m.get("parameters") {
         if let Some(pm) = Map::open(n, "parameters", &mut p) {
             for (k, v) in pm.entries() {
                 let kp = format!("parameters.{}", k.name);
-                let (default, unit, min, max) = match &v.value {
-                    Value::Map(_) => {
-                        let mut dm = Map::open(v, &kp, &mut p).unwrap();
-                        let d = dm.get("default").and_then(param_of);
-                        if d.is_none() {
-                            p.node(
-                                v,
-                                &format!("{kp}.default"),
-                                "missing required scalar `default`",
-                            );
-                        }
-                        let unit = dm.str_opt("unit", &mut p).unwrap_or("").to_string();
-                        let min = dm.f64_opt("min", &mut p);
-                        let max = dm.f64_opt("max", &mut p);
-                        dm.allow(&["description"]);
-                        dm.finish(&mut p);
-                        (d, unit, min, max)
-                    }
-                    _ => (param_of(v), String::new(), None, None),
+                let Ok(d) = declared(decl, &k.name, k.line, k.col, &kp, &mut p) else {
+                    continue;
                 };
-                if let Some(d) = default {
-                    let decl = ParamDecl {
-                        name: k.name.clone(),
-                        default: d.clone(),
-                        unit,
-                        min,
-                        max,
-                        line: k.line,
-                    };
-                    check_range(&decl, &d, v, &kp, &mut p);
-                    params.push(decl);
-                } else if !matches!(v.value, Value::Map(_)) {
+                if matches!(v.value, Value::Map(_)) {
                     p.node(
                         v,
                         &kp,
-                        format!(
-                            "expected a value or {{default, unit, min, max}}, found {}",
-                            v.kind()
-                        ),
+                        "parameters are declared by the study (type, unit, range: see `repro schema`); give the value only",
                     );
+                    continue;
+                }
+                if let Some(x) = checked_value(d, v, &kp, &mut p) {
+                    params.insert(k.name.clone(), x);
                 }
             }
         }
     }
     let grid = match m.get("grid") {
-        Some(n) => read_grid(n, "grid", &params, &mut p),
+        Some(n) => read_grid(n, "grid", decl, &mut p),
         None => Grid {
             replicates: 1,
             ..Default::default()
@@ -445,34 +450,16 @@ fn load_experiment(
                 if let Some(vm) = Map::open(v, &kp, &mut p) {
                     for (pk, pv) in vm.entries() {
                         if pk.name == "grid" {
-                            grid = Some(read_grid(pv, &format!("{kp}.grid"), &params, &mut p));
+                            grid = Some(read_grid(pv, &format!("{kp}.grid"), decl, &mut p));
                             continue;
                         }
-                        let Some(decl) = params.iter().find(|d| d.name == pk.name) else {
-                            let names: Vec<&str> = params
-                                .iter()
-                                .map(|d| d.name.as_str())
-                                .chain(["grid"])
-                                .collect();
-                            let hint = yamlcheck::did_you_mean(&pk.name, &names);
-                            p.at(
-                                pk.line,
-                                pk.col,
-                                &format!("{kp}.{}", pk.name),
-                                format!("unknown parameter{hint}"),
-                            );
+                        let path = format!("{kp}.{}", pk.name);
+                        let Ok(d) = declared(decl, &pk.name, pk.line, pk.col, &path, &mut p)
+                        else {
                             continue;
                         };
-                        match param_of(pv) {
-                            Some(x) => {
-                                check_range(decl, &x, pv, &format!("{kp}.{}", pk.name), &mut p);
-                                set.insert(pk.name.clone(), x);
-                            }
-                            None => p.node(
-                                pv,
-                                &format!("{kp}.{}", pk.name),
-                                format!("expected a scalar, found {}", pv.kind()),
-                            ),
+                        if let Some(x) = checked_value(d, pv, &path, &mut p) {
+                            set.insert(pk.name.clone(), x);
                         }
                     }
                 }

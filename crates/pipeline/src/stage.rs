@@ -1,93 +1,17 @@
 //! The contract between the pipeline and the studies: a [`Stage`] is a pure
 //! function from parameters, a seed and input artifacts to output files.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// A parameter value, with a canonical text form that enters cache keys.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Param {
-    Int(i64),
-    Float(f64),
-    Str(String),
-    Bool(bool),
-}
-
-impl Param {
-    /// Exact, canonical text: integers in decimal, floats in Rust's shortest
-    /// round-trip form (`1.0`, `0.3`, `1e-5`), strings as written.
-    pub fn canonical(&self) -> String {
-        match self {
-            Param::Int(i) => i.to_string(),
-            Param::Float(f) => format!("{f:?}"),
-            Param::Str(s) => s.clone(),
-            Param::Bool(b) => b.to_string(),
-        }
-    }
-    /// Readable text for task ids: floats with at least two decimals
-    /// (`1.00`, `0.25`, `0.125`), exact whenever the float needs more.
-    pub fn label(&self) -> String {
-        match self {
-            Param::Float(f) => {
-                let two = format!("{f:.2}");
-                if two.parse::<f64>() == Ok(*f) {
-                    two
-                } else {
-                    format!("{f:?}")
-                }
-            }
-            other => other.canonical(),
-        }
-    }
-    pub fn as_f64(&self) -> Option<f64> {
-        match self {
-            Param::Int(i) => Some(*i as f64),
-            Param::Float(f) => Some(*f),
-            _ => None,
-        }
-    }
-    pub fn as_str(&self) -> Option<&str> {
-        match self {
-            Param::Str(s) => Some(s),
-            _ => None,
-        }
-    }
-}
-
-/// Parameters of one task, sorted by name.
-pub type Params = BTreeMap<String, Param>;
-
-/// Typed access to parameters for stage implementations.
-pub trait ParamsExt {
-    fn f64(&self, key: &str) -> Result<f64, StageError>;
-    fn usize(&self, key: &str) -> Result<usize, StageError>;
-    fn string(&self, key: &str) -> Result<String, StageError>;
-}
-
-impl ParamsExt for Params {
-    fn f64(&self, key: &str) -> Result<f64, StageError> {
-        self.get(key)
-            .and_then(|p| p.as_f64())
-            .ok_or_else(|| StageError::Param(key.to_string()))
-    }
-    fn usize(&self, key: &str) -> Result<usize, StageError> {
-        match self.get(key) {
-            Some(Param::Int(i)) if *i >= 0 => Ok(*i as usize),
-            Some(Param::Float(f)) if *f >= 0.0 && f.fract() == 0.0 => Ok(*f as usize),
-            _ => Err(StageError::Param(key.to_string())),
-        }
-    }
-    fn string(&self, key: &str) -> Result<String, StageError> {
-        self.get(key)
-            .map(|p| p.canonical())
-            .ok_or_else(|| StageError::Param(key.to_string()))
-    }
-}
+/// Parameter values and sets come from the study contract.
+pub use contract::{Params, Value as Param};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StageError {
-    #[error("missing or ill-typed parameter `{0}`")]
-    Param(String),
+    /// A stage's typed parameters disagree with what the plan gave it (a
+    /// declaration bug: input values are checked when the spec is loaded).
+    #[error(transparent)]
+    Param(#[from] contract::ParamError),
     #[error("{0}")]
     Failed(String),
     #[error(transparent)]
@@ -127,6 +51,11 @@ pub enum Scope {
     PerPoint,
     /// One task over all points of the experiment (e.g. a summary table).
     Aggregate,
+    /// The pipeline's last node (the report): one task after every task that
+    /// publishes, reading the published files under `results/` (tables and
+    /// their provenance) as they are, and writing a tree that is published
+    /// into the pipeline's report directory.
+    Finale,
 }
 
 /// A kind of stage, implemented by the studies crate.
@@ -143,16 +72,22 @@ pub trait Stage: Send + Sync {
     fn scope(&self) -> Scope;
     /// Stage names (within the same study) whose outputs this one reads.
     fn after(&self) -> &'static [&'static str];
-    /// Outputs that are published under `results/<experiment>/` (file names).
-    fn published(&self) -> &'static [&'static str] {
+    /// Declared tables among the outputs that are published under
+    /// `results/<experiment>/` (by their file names).
+    fn published(&self) -> &'static [contract::TableDecl] {
         &[]
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError>;
 }
 
-/// A study: its name (the `study:` key of an experiment), parameters and stages.
+/// A study: its declaration (name, parameters, result tables; see
+/// [`contract::StudyDecl`]) and its stages.
 pub trait Study: Send + Sync {
-    fn name(&self) -> &'static str;
+    fn decl(&self) -> &'static contract::StudyDecl;
+    /// The `study:` key of an experiment.
+    fn name(&self) -> &'static str {
+        self.decl().name
+    }
     /// Stage names in DAG order, and their implementations.
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)>;
 }

@@ -57,10 +57,24 @@ impl Stage for Fake {
     }
 }
 
+contract::parameters! {
+    struct FakeParams {
+        x: i64 = contract::param::int(0).choice("the grid variable"),
+    }
+}
+
+static FAKE: contract::StudyDecl = contract::StudyDecl {
+    name: "fake",
+    title: "fake",
+    summary: "fake",
+    params: FakeParams::DECLS,
+    tables: &[],
+};
+
 struct FakeStudy;
 impl Study for FakeStudy {
-    fn name(&self) -> &'static str {
-        "fake"
+    fn decl(&self) -> &'static contract::StudyDecl {
+        &FAKE
     }
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)> {
         vec![
@@ -102,7 +116,7 @@ fn setup(dir: &std::path::Path, xs: &str) -> std::path::PathBuf {
         "experiments: [experiments/e.yaml]\ndefault_profile: quick\n",
     )
     .unwrap();
-    std::fs::write(dir.join("experiments/e.yaml"), format!("name: e\nstudy: fake\nparameters:\n  x: {{default: 0}}\ngrid:\n  cartesian:\n    x: [{xs}]\n")).unwrap();
+    std::fs::write(dir.join("experiments/e.yaml"), format!("name: e\nstudy: fake\nparameters:\n  x: 0\ngrid:\n  cartesian:\n    x: [{xs}]\n")).unwrap();
     dir.join("pipeline.yaml")
 }
 
@@ -111,7 +125,7 @@ fn run(file: &std::path::Path, keep_going: bool) -> (RunSummary, [usize; 3]) {
     let studies: Vec<Box<dyn Study>> = vec![Box::new(FakeStudy)];
     let spec = pipeline::load(file, &studies).unwrap();
     let mut holder = vec![];
-    let plan = pipeline::plan(&spec, &studies, "quick", &mut holder);
+    let plan = pipeline::plan(&spec, &studies, "quick", &mut holder, None);
     let cache = Cache::open(&spec.root).unwrap();
     let s = LocalExecutor.execute(
         &plan,
@@ -139,7 +153,7 @@ fn statuses(file: &std::path::Path) -> Vec<TaskStatus> {
     let studies: Vec<Box<dyn Study>> = vec![Box::new(FakeStudy)];
     let spec = pipeline::load(file, &studies).unwrap();
     let mut holder = vec![];
-    let plan = pipeline::plan(&spec, &studies, "quick", &mut holder);
+    let plan = pipeline::plan(&spec, &studies, "quick", &mut holder, None);
     pipeline::status(&plan, &Cache::open(&spec.root).unwrap())
 }
 
@@ -212,10 +226,18 @@ fn invalidation_early_cutoff_grid_growth_and_failures() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+static CYCLIC: contract::StudyDecl = contract::StudyDecl {
+    name: "cyclic",
+    title: "cyclic",
+    summary: "cyclic",
+    params: &[],
+    tables: &[],
+};
+
 struct Cyclic;
 impl Study for Cyclic {
-    fn name(&self) -> &'static str {
-        "cyclic"
+    fn decl(&self) -> &'static contract::StudyDecl {
+        &CYCLIC
     }
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)> {
         vec![
@@ -267,20 +289,52 @@ fn canonical_parameter_text_is_exact() {
 }
 
 #[test]
-fn only_patterns_match_pieces_in_order_anywhere() {
-    use pipeline::exec::matches;
-    assert!(matches("rep=0/analyse", "walkers/D=0.001,rep=0/analyse"));
-    assert!(matches(
-        "walkers/*/simulate",
-        "walkers/D=0.001,rep=0/simulate"
-    ));
-    assert!(matches(
-        "D=0.001*simulate",
-        "walkers/D=0.001,rep=0/simulate"
-    ));
-    assert!(!matches(
-        "simulate*D=0.001",
-        "walkers/D=0.001,rep=0/simulate"
-    ));
-    assert!(!matches("kiln/*", "walkers/D=0.001,rep=0/simulate"));
+fn only_globs_match_whole_ids() {
+    use pipeline::exec::glob_matches as g;
+    let id = "walkers/D=0.001,rep=0/simulate";
+    assert!(g(id, id));
+    assert!(g("walkers/*/simulate", id));
+    assert!(g("*rep=0*", id));
+    assert!(g("walkers/*", id));
+    assert!(!g("walkers/*/analyse", id));
+    assert!(!g("simulate*D=0.001", id));
+    assert!(!g("kiln/*", id));
+    assert!(!g("walkers/D=0.001", id), "no `*`: the whole id");
+}
+
+#[test]
+fn only_selects_exact_ids_globs_or_substrings_and_nothing_is_an_error() {
+    let dir = std::env::temp_dir().join(format!("repro-only-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = setup(&dir, "1, 2, 12");
+    let studies: Vec<Box<dyn Study>> = vec![Box::new(FakeStudy)];
+    let spec = pipeline::load(&file, &studies).unwrap();
+    let mut holder = vec![];
+    let plan = pipeline::plan(&spec, &studies, "quick", &mut holder, None);
+    let picked = |pat: &str| -> Vec<String> {
+        let hit = pipeline::exec::matching(&plan, pat);
+        plan.tasks
+            .iter()
+            .zip(hit)
+            .filter(|(_, h)| *h)
+            .map(|(t, _)| t.id.clone())
+            .collect()
+    };
+    // an exact id wins over the substring reading (e/x=1/a is inside e/x=12/a? no: x=1/ is)
+    assert_eq!(picked("e/x=1/b"), ["e/x=1/b"]);
+    assert_eq!(picked("e/x=1*/a"), ["e/x=1/a", "e/x=12/a"]);
+    assert_eq!(picked("x=2/"), ["e/x=2/a", "e/x=2/b"]);
+    // the selection closes over what the picked tasks need
+    let sel = pipeline::exec::selection(&plan, Some("e/x=2/b")).unwrap();
+    let ids: Vec<&str> = plan
+        .tasks
+        .iter()
+        .zip(&sel)
+        .filter(|(_, s)| **s)
+        .map(|(t, _)| t.id.as_str())
+        .collect();
+    assert_eq!(ids, ["e/x=2/a", "e/x=2/b"]);
+    let e = pipeline::exec::selection(&plan, Some("nope*")).unwrap_err();
+    assert!(e.to_string().contains("no task matches"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,39 +1,17 @@
 //! Finnie, Kruyt et al. 2005 (rotary kiln): Figs. 4–10, Tables 1–2 and the
-//! D* exponent, from `results/kiln/*.parquet`. Reference values: spec §2 A.6.
+//! D* exponent, from `results/<experiment>/*.parquet` of an experiment of the
+//! `rotary_kiln` study (tables: `contract::kiln`). Reference values: spec §2 A.6.
 
 use crate::table::{ReportTable, plus_minus, sig};
-use crate::{Arrows, Band, Block, Figure, Mark, Panel, Results, Section, Series};
+use crate::{Arrows, Band, Block, Figure, Mark, Panel, Results, Section, SectionInput, Series};
+use contract::kiln::{
+    exponent, profiles, profiles_all, series, series_all, setup, setup_all, summary,
+    velocity_field, velocity_field_all,
+};
 use std::collections::BTreeMap;
 use store::Table;
 
 const PAPER: &str = "Finnie et al. 2005";
-
-/// Parameters that are CHOICEs of ours (spec A.7), not the paper's.
-const CHOICES: &[(&str, &str)] = &[
-    ("kappa", "κ = k_n r̄/(m̄ g)"),
-    ("r_mean", "absolute mean radius r̄ (m)"),
-    ("density", "density (kg/m³)"),
-    ("dt_factor", "Δt = Δt_crit / factor (paper: 30)"),
-    ("fill_spacing", "fill lattice spacing / r_max"),
-    ("cell_over_r", "slice and grid spacing / r̄"),
-    ("settle_ke", "settling criterion E_kin/(N m̄ g r̄)"),
-    (
-        "cataract_fall_over_R",
-        "a particle is in a cataract after no contact for a free fall over this many R",
-    ),
-    (
-        "regime_rolling_below",
-        "fraction in a cataract below which the bed rolls",
-    ),
-    (
-        "regime_cataracting_above",
-        "fraction in a cataract above which it cataracts",
-    ),
-    (
-        "regime_centrifuging_above",
-        "co-rotating fraction for centrifuging",
-    ),
-];
 
 /// Paper regimes (Tables 1 and 2, spec A.6) by (dim, J %, Fr label).
 fn paper_regime(dim: u64, j: f64, fr: f64) -> Option<&'static str> {
@@ -71,6 +49,8 @@ struct Run {
     dim: u64,
     fr: f64,
     j: f64,
+    /// The drum speed simulate recorded (rad/s; NaN when not recorded).
+    omega: f64,
     v: BTreeMap<String, f64>,
     regime: String,
 }
@@ -84,9 +64,22 @@ impl Run {
     }
 }
 
-fn runs(t: &Table) -> Vec<Run> {
-    let tasks = t.strings("task").map(|s| s.to_vec()).unwrap_or_default();
-    let regimes = t.strings("regime").map(|s| s.to_vec()).unwrap_or_default();
+/// The run part of a task id (`kiln/dim=3,Fr=1.00/analyse` → `kiln/dim=3,Fr=1.00`).
+fn run_of(task: &str) -> &str {
+    task.rsplit_once('/').map_or(task, |(run, _)| run)
+}
+
+fn runs(t: &Table, setup: Option<&Table>) -> Vec<Run> {
+    let mut omega_of = BTreeMap::new();
+    if let Some(st) = setup {
+        if let (Some(tasks), Some(om)) = (st.strings(summary::TASK.name), st.f64(setup::OMEGA.name)) {
+            for (task, o) in tasks.iter().zip(om) {
+                omega_of.insert(run_of(task).to_string(), o);
+            }
+        }
+    }
+    let tasks = t.strings(summary::TASK.name).map(|s| s.to_vec()).unwrap_or_default();
+    let regimes = t.strings(summary::REGIME.name).map(|s| s.to_vec()).unwrap_or_default();
     let mut cols = BTreeMap::new();
     for name in &t.order {
         if let Some(v) = t.f64(name) {
@@ -96,9 +89,13 @@ fn runs(t: &Table) -> Vec<Run> {
     let mut out: Vec<Run> = (0..t.rows())
         .map(|k| Run {
             task: tasks.get(k).cloned().unwrap_or_default(),
-            dim: cols.get("dim").map_or(0, |c| c[k] as u64),
-            fr: cols.get("Fr").map_or(f64::NAN, |c| c[k]),
-            j: cols.get("J").map_or(f64::NAN, |c| c[k]),
+            dim: cols.get(summary::DIM.name).map_or(0, |c| c[k] as u64),
+            fr: cols.get(summary::FR.name).map_or(f64::NAN, |c| c[k]),
+            j: cols.get(summary::J.name).map_or(f64::NAN, |c| c[k]),
+            omega: tasks
+                .get(k)
+                .and_then(|t| omega_of.get(run_of(t)).copied())
+                .unwrap_or(f64::NAN),
             v: cols.iter().map(|(n, c)| (n.clone(), c[k])).collect(),
             regime: regimes.get(k).cloned().unwrap_or_default(),
         })
@@ -114,7 +111,7 @@ fn runs(t: &Table) -> Vec<Run> {
 /// Rows of a gathered table (task column first) grouped by task.
 fn by_task(t: &Table) -> BTreeMap<String, Vec<usize>> {
     let mut m: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-    if let Some(tasks) = t.strings("task") {
+    if let Some(tasks) = t.strings(summary::TASK.name) {
         for (k, id) in tasks.iter().enumerate() {
             m.entry(id.clone()).or_default().push(k);
         }
@@ -140,15 +137,15 @@ fn dim_name(dim: u64) -> &'static str {
     if dim == 3 { "3D" } else { "2D" }
 }
 
-pub fn section(results: &Results) -> Section {
+pub fn section(input: &SectionInput) -> Section {
+    let results = &input.results;
     let mut s = Section {
-        id: "kiln".into(),
-        title: "Study 1: mixing in a horizontal rotary kiln, 3D and 2D (Finnie, Kruyt et al. 2005)"
-            .into(),
-        provenance: results.provenance("kiln/summary.parquet"),
+        id: input.experiment.to_string(),
+        title: input.decl.title.to_string(),
+        provenance: results.provenance(summary::TABLE.file),
         blocks: vec![],
     };
-    let summary = match results.table("kiln/summary.parquet") {
+    let summary = match results.table(summary::TABLE.file) {
         Ok(t) => t,
         Err(reason) => {
             s.blocks.push(Block::Missing {
@@ -159,15 +156,19 @@ pub fn section(results: &Results) -> Section {
             return s;
         }
     };
-    let runs = runs(&summary);
+    let runs = runs(&summary, results.table(setup_all::TABLE.file).ok().as_ref());
     if let Some(p) = &s.provenance {
-        let lines: Vec<String> = CHOICES
+        // every CHOICE the study declares, with the value the results used
+        let lines: Vec<String> = input
+            .decl
+            .params
             .iter()
-            .filter_map(|(k, what)| {
+            .filter(|d| d.origin == contract::Origin::Choice)
+            .filter_map(|d| {
                 p.parameters
                     .iter()
-                    .find(|(n, _)| n == k)
-                    .map(|(_, v)| format!("{what} = {v}"))
+                    .find(|(n, _)| n == d.name)
+                    .map(|(_, v)| format!("{} ({}) = {v}", d.description, d.name))
             })
             .collect();
         s.blocks.push(Block::Text(format!(
@@ -194,6 +195,14 @@ pub fn section(results: &Results) -> Section {
     let (checks, notes) = trend_checks(results, &runs);
     s.blocks.push(Block::Table(checks));
     s.blocks.extend(notes.into_iter().map(Block::Text));
+    // figure ids are file names: prefixed by the experiment when it is not `kiln`
+    if input.experiment != "kiln" {
+        for b in &mut s.blocks {
+            if let Block::Figure(f) = b {
+                f.id = f.id.replacen("kiln", input.experiment, 1);
+            }
+        }
+    }
     s
 }
 
@@ -208,16 +217,16 @@ fn missing(what: &str, reason: String) -> Block {
 /// and fastest drum of one filling degree (the paper: J = 40 %).
 fn velocity_figures(results: &Results, runs: &[Run]) -> Vec<Block> {
     let what = "Fig. 4 (velocity fields)";
-    let t = match results.table("kiln/velocity_field.parquet") {
+    let t = match results.table(velocity_field_all::TABLE.file) {
         Ok(t) => t,
         Err(r) => return vec![missing(what, r)],
     };
     let rows = by_task(&t);
     let (y, z, vy, vz) = (
-        col(&t, "y_over_R"),
-        col(&t, "z_over_R"),
-        col(&t, "vy_over_wall"),
-        col(&t, "vz_over_wall"),
+        col(&t, velocity_field::Y_OVER_R.name),
+        col(&t, velocity_field::Z_OVER_R.name),
+        col(&t, velocity_field::VY_OVER_WALL.name),
+        col(&t, velocity_field::VZ_OVER_WALL.name),
     );
     let mut out = vec![];
     for dim in [3u64, 2] {
@@ -302,12 +311,12 @@ fn velocity_figures(results: &Results, runs: &[Run]) -> Vec<Block> {
 /// Fig. 5: ⟨c⟩(n), 3D.
 fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 5 (⟨c⟩ vs n)";
-    let t = match results.table("kiln/series.parquet") {
+    let t = match results.table(series_all::TABLE.file) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };
     let rows = by_task(&t);
-    let (n, c) = (col(&t, "n"), col(&t, "mean_c"));
+    let (n, c) = (col(&t, series::N.name), col(&t, series::MEAN_C.name));
     let mut series: Vec<Series> = runs
         .iter()
         .filter(|r| r.dim == 3)
@@ -321,7 +330,7 @@ fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
         })
         .collect();
     if series.is_empty() {
-        return missing(what, "no 3D run in results/kiln/series.parquet".into());
+        return missing(what, format!("no 3D run in {}", results.path(series_all::TABLE.file)));
     }
     let n_max = n
         .iter()
@@ -353,7 +362,7 @@ fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
 /// Fig. 6: c(x, n) against eq. (5) for one run.
 fn profile_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 6 (concentration profiles vs eq. 5)";
-    let t = match results.table("kiln/profiles.parquet") {
+    let t = match results.table(profiles_all::TABLE.file) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };
@@ -365,10 +374,10 @@ fn profile_figure(results: &Results, runs: &[Run]) -> Block {
         return missing(what, format!("no profiles of {}", run.task));
     };
     let (n, x, c, th) = (
-        col(&t, "n"),
-        col(&t, "x_over_L"),
-        col(&t, "c"),
-        col(&t, "c_theory"),
+        col(&t, profiles::N.name),
+        col(&t, profiles::X_OVER_L.name),
+        col(&t, profiles::C.name),
+        col(&t, profiles::C_THEORY.name),
     );
     let mut times: Vec<f64> = ks.iter().map(|&k| n[k]).collect();
     times.dedup();
@@ -398,7 +407,7 @@ fn profile_figure(results: &Results, runs: &[Run]) -> Block {
         caption: format!(
             "{} (3D). rms(c − eq. 5) = {} over all four times (paper tolerance < 0.05). Profiles at a quarter, half, three quarters and the end of the run.",
             run.label(),
-            sig(run.get("profile_rms"), 2)
+            sig(run.get(summary::PROFILE_RMS.name), 2)
         ),
         panels: vec![Panel {
             title: format!("c(x, n), 3D {}", run.label()),
@@ -433,19 +442,19 @@ fn d_figure(runs: &[Run]) -> Block {
     for (j, rs) in &g {
         a.push(Series::ours(
             format!("ours J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get("D_over_R2_eq7"))).collect(),
+            rs.iter().map(|r| (r.fr, r.get(summary::D_OVER_R2_EQ7.name))).collect(),
             Mark::LinePoints,
         ));
         b.push(Series::ours(
             format!("ours J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get("D_over_r2"))).collect(),
+            rs.iter().map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name))).collect(),
             Mark::LinePoints,
         ));
     }
     let r_over_r = runs
         .iter()
         .find(|r| r.dim == 3)
-        .map_or(f64::NAN, |r| r.get("R_over_r"));
+        .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
     Block::Figure(Figure {
         id: "kiln_fig7_diffusion".into(),
         regenerates: format!("{PAPER}, Fig. 7: D/R² vs Fr for J = 20, 30, 40 % (3D)"),
@@ -497,11 +506,11 @@ fn exponent_blocks(results: &Results, runs: &[Run]) -> Vec<Block> {
     let mut series = vec![];
     let mut all = vec![];
     for (j, rs) in &g {
-        // Ω in units of √(g/R): Ω/√(g/R) = √Fr
+        // Ω as simulate recorded it
         let pts: Vec<(f64, f64)> = rs
             .iter()
-            .map(|r| (r.fr.sqrt(), r.get("D_star")))
-            .filter(|(_, d)| d.is_finite() && *d > 0.0)
+            .map(|r| (r.omega, r.get(summary::D_STAR.name)))
+            .filter(|(o, d)| o.is_finite() && d.is_finite() && *d > 0.0)
             .collect();
         all.extend(pts.iter().copied());
         series.push(Series::ours(format!("ours J {j} %"), pts, Mark::LinePoints));
@@ -529,7 +538,7 @@ fn exponent_blocks(results: &Results, runs: &[Run]) -> Vec<Block> {
             caption: "D* = DΩ/2π against the drum speed, log–log; the literature slopes are drawn through the geometric mean of our points (their prefactors are not comparable).".into(),
             panels: vec![Panel {
                 title: "D* vs Ω, 3D".into(),
-                x_label: "Ω / √(g/R) = √Fr".into(),
+                x_label: "Ω (rad/s)".into(),
                 y_label: "D* (m²/s)".into(),
                 x_log: true,
                 y_log: true,
@@ -544,14 +553,14 @@ fn exponent_blocks(results: &Results, runs: &[Run]) -> Vec<Block> {
         ));
     }
     let mut rows = vec![];
-    match results.table("kiln/dstar_exponent.parquet") {
+    match results.table(exponent::TABLE.file) {
         Ok(t) => {
             let (dim, j, pts, beta, err) = (
-                col(&t, "dim"),
-                col(&t, "J"),
-                col(&t, "points"),
-                col(&t, "beta"),
-                col(&t, "beta_stderr"),
+                col(&t, summary::DIM.name),
+                col(&t, summary::J.name),
+                col(&t, exponent::POINTS.name),
+                col(&t, exponent::BETA.name),
+                col(&t, exponent::BETA_STDERR.name),
             );
             for k in 0..t.rows() {
                 rows.push(vec![
@@ -596,12 +605,12 @@ fn exponent_blocks(results: &Results, runs: &[Run]) -> Vec<Block> {
 /// Fig. 8: M(n) with the fit, Fr = 1, J = 30 % (3D and 2D).
 fn m_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 8 (M vs n with fit)";
-    let t = match results.table("kiln/series.parquet") {
+    let t = match results.table(series_all::TABLE.file) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };
     let rows = by_task(&t);
-    let (n, m, mr) = (col(&t, "n"), col(&t, "M"), col(&t, "M_over_M_random"));
+    let (n, m, mr) = (col(&t, series::N.name), col(&t, series::M.name), col(&t, series::M_OVER_M_RANDOM.name));
     let mut panels = vec![];
     for dim in [3, 2] {
         let Some(run) = reference_run(runs, dim) else {
@@ -633,9 +642,9 @@ fn m_figure(results: &Results, runs: &[Run]) -> Block {
                 Series::ours(
                     format!(
                         "fit 1 − exp(−S n), S = {}",
-                        plus_minus(run.get("S"), run.get("S_stderr"))
+                        plus_minus(run.get(summary::S.name), run.get(summary::S_STDERR.name))
                     ),
-                    fit(run.get("S")),
+                    fit(run.get(summary::S.name)),
                     Mark::Line,
                 ),
                 Series::ours(
@@ -646,9 +655,9 @@ fn m_figure(results: &Results, runs: &[Run]) -> Block {
                 Series::ours(
                     format!(
                         "fit of M / M_random, S = {}",
-                        plus_minus(run.get("S_vs_random"), run.get("S_vs_random_stderr"))
+                        plus_minus(run.get(summary::S_VS_RANDOM.name), run.get(summary::S_VS_RANDOM_STDERR.name))
                     ),
-                    fit(run.get("S_vs_random")),
+                    fit(run.get(summary::S_VS_RANDOM.name)),
                     Mark::Dashed,
                 ),
             ],
@@ -681,16 +690,16 @@ fn s_figure(runs: &[Run], dim: u64) -> Block {
         series.push(
             Series::ours(
                 format!("ours S, J {j} %"),
-                rs.iter().map(|r| (r.fr, r.get("S"))).collect(),
+                rs.iter().map(|r| (r.fr, r.get(summary::S.name))).collect(),
                 Mark::LinePoints,
             )
-            .with_errors(rs.iter().map(|r| r.get("S_stderr")).collect()),
+            .with_errors(rs.iter().map(|r| r.get(summary::S_STDERR.name)).collect()),
         );
     }
     for (j, rs) in &g {
         series.push(Series::ours(
             format!("ours S of M/M_random, J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get("S_vs_random"))).collect(),
+            rs.iter().map(|r| (r.fr, r.get(summary::S_VS_RANDOM.name))).collect(),
             Mark::Dashed,
         ));
     }
@@ -801,19 +810,19 @@ fn fit_table(runs: &[Run]) -> ReportTable {
                 dim_name(r.dim).into(),
                 format!("{:.2}", r.fr),
                 format!("{:.0} %", r.j * 100.0),
-                format!("{}", r.get("N_p")),
-                plus_minus(r.get("D_over_R2"), r.get("D_over_R2_stderr")),
-                sig(r.get("D_over_R2_eq7"), 3),
-                sig(r.get("D_over_r2"), 3),
-                sig(r.get("D_star"), 3),
-                sig(r.get("mean_c_fit_r2"), 4),
-                sig(r.get("profile_rms"), 2),
-                plus_minus(r.get("S"), r.get("S_stderr")),
-                plus_minus(r.get("S_vs_random"), r.get("S_vs_random_stderr")),
-                sig(r.get("M_fit_rms"), 2),
-                format!("{:.1} %", 100.0 * r.get("airborne_fraction")),
-                format!("{:.2} %", 100.0 * r.get("cataract_fraction")),
-                format!("{:.1} %", 100.0 * r.get("corotating_fraction")),
+                format!("{}", r.get(summary::N_P.name)),
+                plus_minus(r.get(summary::D_OVER_R2.name), r.get(summary::D_OVER_R2_STDERR.name)),
+                sig(r.get(summary::D_OVER_R2_EQ7.name), 3),
+                sig(r.get(summary::D_OVER_SMALL_R2.name), 3),
+                sig(r.get(summary::D_STAR.name), 3),
+                sig(r.get(summary::MEAN_C_FIT_R2.name), 4),
+                sig(r.get(summary::PROFILE_RMS.name), 2),
+                plus_minus(r.get(summary::S.name), r.get(summary::S_STDERR.name)),
+                plus_minus(r.get(summary::S_VS_RANDOM.name), r.get(summary::S_VS_RANDOM_STDERR.name)),
+                sig(r.get(summary::M_FIT_RMS.name), 2),
+                format!("{:.1} %", 100.0 * r.get(summary::AIRBORNE_FRACTION.name)),
+                format!("{:.2} %", 100.0 * r.get(summary::CATARACT_FRACTION.name)),
+                format!("{:.1} %", 100.0 * r.get(summary::COROTATING_FRACTION.name)),
                 r.regime.clone(),
             ]
         })
@@ -835,17 +844,17 @@ fn decreasing(v: &[f64], inversions: usize) -> bool {
 /// Range over the runs of `dim` of the mean M_random = M / (M/M_random) over
 /// the second half of each run, as "a–b".
 fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
-    let Ok(t) = results.table("kiln/series.parquet") else {
+    let Ok(t) = results.table(series_all::TABLE.file) else {
         return "–".into();
     };
     let rows = by_task(&t);
-    let (n, m, mr) = (col(&t, "n"), col(&t, "M"), col(&t, "M_over_M_random"));
+    let (n, m, mr) = (col(&t, series::N.name), col(&t, series::M.name), col(&t, series::M_OVER_M_RANDOM.name));
     let means: Vec<f64> = runs
         .iter()
         .filter(|r| r.dim == dim)
         .filter_map(|r| {
             let ks = rows.get(&r.task)?;
-            let half = r.get("revolutions") / 2.0;
+            let half = r.get(summary::REVOLUTIONS.name) / 2.0;
             let v: Vec<f64> = ks
                 .iter()
                 .filter(|&&k| n[k] >= half && mr[k] > 0.0)
@@ -870,7 +879,7 @@ fn pairs_random(runs: &[Run]) -> String {
         .filter_map(|r3| {
             runs.iter()
                 .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
-                .map(|r2| (r2.get("S_vs_random"), r3.get("S")))
+                .map(|r2| (r2.get(summary::S_VS_RANDOM.name), r3.get(summary::S.name)))
         })
         .collect();
     format!(
@@ -899,10 +908,10 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
     };
     // β
     let beta = results
-        .table("kiln/dstar_exponent.parquet")
+        .table(exponent::TABLE.file)
         .ok()
         .and_then(|t| {
-            let (d, b, e) = (col(&t, "dim"), col(&t, "beta"), col(&t, "beta_stderr"));
+            let (d, b, e) = (col(&t, summary::DIM.name), col(&t, exponent::BETA.name), col(&t, exponent::BETA_STDERR.name));
             (0..t.rows()).find(|&k| d[k] == 3.0).map(|k| (b[k], e[k]))
         });
     let ok = check(
@@ -914,20 +923,20 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
         let g = group(runs, 3);
         let d30: Vec<String> = g.get(&30).map_or(vec![], |v| {
             v.iter()
-                .map(|r| format!("{} at Fr {:.2}", sig(r.get("D_over_r2"), 3), r.fr))
+                .map(|r| format!("{} at Fr {:.2}", sig(r.get(summary::D_OVER_SMALL_R2.name), 3), r.fr))
                 .collect()
         });
         notes.push(format!(
             "Why β is off 1.0: β = 1 means D independent of Fr. Our D/r̄² at J 30 % is {} (Fig. 7, right), so D grows with Fr somewhere in the range and D* = DΩ/2π rises faster than Ω. These runs have R/r̄ = {} and few drum speeds; the paper's flat D(Fr) is for R/r̄ = 40 with five speeds, which this profile does not run.",
             d30.join(", "),
-            sig(runs.iter().find(|r| r.dim == 3).map_or(f64::NAN, |r| r.get("R_over_r")), 3)
+            sig(runs.iter().find(|r| r.dim == 3).map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name)), 3)
         ));
     }
     // ⟨c⟩ linear
     let r2: Vec<f64> = runs
         .iter()
         .filter(|r| r.dim == 3)
-        .map(|r| r.get("mean_c_fit_r2"))
+        .map(|r| r.get(summary::MEAN_C_FIT_R2.name))
         .collect();
     let min_r2 = r2.iter().copied().fold(f64::INFINITY, f64::min);
     check(
@@ -938,7 +947,7 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
     let rms: Vec<f64> = runs
         .iter()
         .filter(|r| r.dim == 3)
-        .map(|r| r.get("profile_rms"))
+        .map(|r| r.get(summary::PROFILE_RMS.name))
         .collect();
     let max_rms = rms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     check(
@@ -951,12 +960,12 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
         let at = |fr: f64, j: f64| {
             runs.iter()
                 .find(|r| r.dim == dim && (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
-                .map(|r| r.get("S"))
+                .map(|r| r.get(summary::S.name))
         };
         let g = group(runs, dim);
         let by_fr: Vec<f64> = g
             .get(&30)
-            .map_or(vec![], |v| v.iter().map(|r| r.get("S")).collect());
+            .map_or(vec![], |v| v.iter().map(|r| r.get(summary::S.name)).collect());
         check(
             &format!("S decreases with Fr ({}, J 30 %)", dim_name(dim)),
             by_fr
@@ -983,7 +992,7 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
         .filter_map(|r3| {
             runs.iter()
                 .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
-                .map(|r2| (r2.get("S"), r3.get("S")))
+                .map(|r2| (r2.get(summary::S.name), r3.get(summary::S.name)))
         })
         .collect();
     let wins = pairs.iter().filter(|(a, b)| a > b).count();
@@ -996,11 +1005,11 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
         let r3 = runs
             .iter()
             .find(|r| r.dim == 3)
-            .map_or(f64::NAN, |r| r.get("R_over_r"));
+            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
         let r2 = runs
             .iter()
             .find(|r| r.dim == 2)
-            .map_or(f64::NAN, |r| r.get("R_over_r"));
+            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
         let wins_r = pairs_random(runs);
         let m_random = |dim: u64| m_random_range(results, runs, dim);
         notes.push(format!(
@@ -1029,7 +1038,7 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
                     format!(
                         "{} {:.2} %",
                         dim_name(r.dim),
-                        100.0 * r.get("cataract_fraction")
+                        100.0 * r.get(summary::CATARACT_FRACTION.name)
                     )
                 })
                 .collect();

@@ -9,6 +9,7 @@
 //! The output depends only on the result files, so the pipeline can cache it.
 
 pub mod figure;
+mod generic;
 mod kiln;
 mod page;
 mod results;
@@ -67,49 +68,84 @@ pub struct Rendered {
     pub missing: usize,
 }
 
-/// The sections of the report, built from `results/`.
-pub fn sections(results: &Results) -> Vec<Section> {
-    vec![
-        kiln::section(results),
-        pending(
-            "stirrer",
-            "Study 2: screw-conveyor stirrer (Hertz–Mindlin)",
-            "results/stirrer/",
-            "mixing index Γ(t), τ_mix, MSD power law and VACF",
-        ),
-        pending(
-            "azema",
-            "Study 3: binary disk / rounded-cap rectangle mixtures under biaxial compression (Azéma et al. 2016)",
-            "results/azema/",
-            "strength, packing fraction, fabric and force anisotropies, stress partition",
-        ),
-        pending(
-            "kruyt",
-            "Study 4: 2D biaxial tests of disks at various friction (Kruyt)",
-            "results/kruyt/",
-            "strength, dilatancy, stress–force–fabric relation, energy and dissipation",
-        ),
-        walkers::section(results),
-    ]
+/// A study of the registry and the experiments of the pipeline that use it.
+pub struct StudyEntry<'a> {
+    pub decl: &'static contract::StudyDecl,
+    /// Experiment names (`results/<name>/`), in pipeline order; empty when
+    /// the pipeline does not use the study.
+    pub experiments: &'a [String],
 }
 
-fn pending(id: &str, title: &str, dir: &str, what: &str) -> Section {
+/// What a study's section renderer gets: its declaration, the experiment and
+/// that experiment's published tables.
+pub struct SectionInput<'a> {
+    pub decl: &'static contract::StudyDecl,
+    pub experiment: &'a str,
+    pub results: Results,
+}
+
+/// The section renderer written for a study (`None`: the generic section,
+/// which shows the study's declared tables as they are).
+fn renderer(study: &str) -> Option<fn(&SectionInput) -> Section> {
+    match study {
+        "rotary_kiln" => Some(kiln::section),
+        "random_walkers" => Some(walkers::section),
+        _ => None,
+    }
+}
+
+/// The sections of the report, in registry order: one per experiment of each
+/// study, or one saying that the study has no results.
+pub fn sections(results_dir: &Path, studies: &[StudyEntry]) -> Vec<Section> {
+    let mut out = vec![];
+    for st in studies {
+        if st.experiments.is_empty() {
+            out.push(not_run(st.decl));
+            continue;
+        }
+        for exp in st.experiments {
+            let input = SectionInput {
+                decl: st.decl,
+                experiment: exp,
+                results: Results::new(results_dir, exp),
+            };
+            out.push(match renderer(st.decl.name) {
+                Some(render) => render(&input),
+                None => generic::section(&input),
+            });
+        }
+    }
+    out
+}
+
+fn not_run(decl: &contract::StudyDecl) -> Section {
     Section {
-        id: id.into(),
-        title: title.into(),
+        id: decl.name.into(),
+        title: decl.title.into(),
         provenance: None,
         blocks: vec![Block::Missing {
-            what: format!("all figures and tables of this study ({what})"),
-            reason: format!(
-                "no results: {dir} holds no tables (the study is not part of this pipeline yet)"
-            ),
+            what: format!("all figures and tables of this study ({})", decl.summary),
+            reason: if decl.tables.is_empty() {
+                format!(
+                    "no results: study `{}` is declared but not implemented yet (it is not part of this pipeline)",
+                    decl.name
+                )
+            } else {
+                format!(
+                    "no results: no experiment of this pipeline uses study `{}`",
+                    decl.name
+                )
+            },
         }],
     }
 }
 
 /// Render the report of `results_dir` into `out` (created if needed).
-pub fn render(results_dir: &Path, out: &Path) -> Result<Rendered, ReportError> {
-    let results = Results::new(results_dir);
-    let sections = sections(&results);
+pub fn render(
+    results_dir: &Path,
+    studies: &[StudyEntry],
+    out: &Path,
+) -> Result<Rendered, ReportError> {
+    let sections = sections(results_dir, studies);
     page::write(&sections, out)
 }

@@ -4,8 +4,10 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use store::Table;
 
+/// The published tables of one experiment: `results/<experiment>/`.
 pub struct Results {
     root: PathBuf,
+    experiment: String,
 }
 
 /// Where a published table came from (its `.provenance.json`).
@@ -26,24 +28,33 @@ pub struct Provenance {
 }
 
 impl Results {
-    pub fn new(root: &Path) -> Results {
+    /// The results of `experiment` under `results_dir`.
+    pub fn new(results_dir: &Path, experiment: &str) -> Results {
         Results {
-            root: root.to_path_buf(),
+            root: results_dir.join(experiment),
+            experiment: experiment.to_string(),
         }
     }
 
-    /// A table by its path under `results/`, or why it cannot be read.
-    pub fn table(&self, rel: &str) -> Result<Table, String> {
-        let path = self.root.join(rel);
+    /// How the page names a file of this experiment (`results/kiln/summary.parquet`).
+    pub fn path(&self, file: &str) -> String {
+        format!("results/{}/{file}", self.experiment)
+    }
+
+    /// A table by its file name, or why it cannot be read.
+    pub fn table(&self, file: &str) -> Result<Table, String> {
+        let path = self.root.join(file);
+        let shown = self.path(file);
         if !path.is_file() {
-            return Err(format!("results/{rel} does not exist"));
+            return Err(format!("{shown} does not exist"));
         }
-        store::read_table(&path).map_err(|e| format!("results/{rel} cannot be read: {e}"))
+        store::read_table(&path).map_err(|e| format!("{shown} cannot be read: {e}"))
     }
 
-    pub fn provenance(&self, rel: &str) -> Option<Provenance> {
+    pub fn provenance(&self, file: &str) -> Option<Provenance> {
+        let rel = self.path(file);
         let text =
-            std::fs::read_to_string(self.root.join(format!("{rel}.provenance.json"))).ok()?;
+            std::fs::read_to_string(self.root.join(format!("{file}.provenance.json"))).ok()?;
         let v: Value = serde_json::from_str(&text).ok()?;
         let s = |x: &Value| x.as_str().map(String::from);
         let parameters = v["parameters"]
@@ -60,7 +71,7 @@ impl Results {
             })
             .unwrap_or_default();
         Some(Provenance {
-            file: format!("results/{rel}"),
+            file: rel,
             task: s(&v["task"]).unwrap_or_default(),
             profile: s(&v["profile"]),
             git_commit: s(&v["provenance"]["git_commit"]),

@@ -1,13 +1,15 @@
 //! The random-walker check study: fitted D against the true D.
 
 use crate::table::{ReportTable, plus_minus};
-use crate::{Block, Figure, Mark, Panel, Results, Section, Series};
+use crate::{Block, Figure, Mark, Panel, Section, SectionInput, Series};
+use contract::walkers::summary;
 
-pub fn section(results: &Results) -> Section {
-    let rel = "walkers/summary.parquet";
+pub fn section(input: &SectionInput) -> Section {
+    let results = &input.results;
+    let rel = summary::TABLE.file;
     let mut s = Section {
-        id: "walkers".into(),
-        title: "Check study: random walkers with a known diffusion coefficient".into(),
+        id: input.experiment.to_string(),
+        title: input.decl.title.to_string(),
         provenance: results.provenance(rel),
         blocks: vec![Block::Text(
             "Not a paper figure: Brownian walkers with a known D run through the same fit code as the kiln's D (MSD slope, argmin). The fitted D must lie on the identity line.".into(),
@@ -25,10 +27,10 @@ pub fn section(results: &Results) -> Section {
     };
     let nan = |c: &str| t.f64(c).unwrap_or_else(|| vec![f64::NAN; t.rows()]);
     let (d_true, d_fit, d_err, rel_err) = (
-        nan("D_true"),
-        nan("D_fit"),
-        nan("D_fit_stderr"),
-        nan("relative_error"),
+        nan(summary::D_TRUE.name),
+        nan(summary::D_FIT.name),
+        nan(summary::D_FIT_STDERR.name),
+        nan(summary::RELATIVE_ERROR.name),
     );
     let pts: Vec<(f64, f64)> = d_true.iter().copied().zip(d_fit.iter().copied()).collect();
     let lo = d_true.iter().copied().fold(f64::INFINITY, f64::min);

@@ -30,15 +30,35 @@ pub fn load(file: &Path) -> Result<std::result::Result<Loaded, i32>> {
     }
 }
 
-fn profile_of(l: &Loaded, p: Option<String>) -> Result<String> {
+/// The profile to plan, or exit code 2 for an unknown one.
+fn profile_of(l: &Loaded, p: Option<String>) -> std::result::Result<String, i32> {
     let p = p.unwrap_or_else(|| l.spec.default_profile.clone());
     if !l.spec.profiles.contains(&p) {
-        bail!(
-            "unknown profile `{p}` (profiles: {})",
-            l.spec.profiles.join(", ")
+        let names: Vec<&str> = l.spec.profiles.iter().map(|s| s.as_str()).collect();
+        eprintln!(
+            "error: unknown profile `{p}` (profiles: {}){}",
+            names.join(", "),
+            yamlcheck::did_you_mean(&p, &names)
         );
+        return Err(2);
     }
     Ok(p)
+}
+
+/// Take the store's lock, or print who holds it and return exit code 3.
+pub fn lock(cache: &Cache) -> std::result::Result<Lock, i32> {
+    match Lock::acquire(cache) {
+        Ok(l) => {
+            if let Some(n) = &l.notice {
+                eprintln!("note: {n}");
+            }
+            Ok(l)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Err(3)
+        }
+    }
 }
 
 /// Load the pipeline, plan `profile` and open the store, then call `f`;
@@ -52,9 +72,13 @@ fn with_plan(
         Ok(l) => l,
         Err(code) => return Ok(code),
     };
-    let profile = profile_of(&l, profile)?;
+    let profile = match profile_of(&l, profile) {
+        Ok(p) => p,
+        Err(code) => return Ok(code),
+    };
+    let report = crate::report_cmd::ReportStage::new(&l);
     let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
+    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder, Some(&report));
     let cache = Cache::open(&l.spec.root).context("opening .repro/")?;
     f(&l, &plan, &cache)
 }
@@ -178,9 +202,15 @@ fn run_plan(
     dry_run: bool,
 ) -> Result<i32> {
     let profile = &plan.profile;
+    let sel = match pipeline::exec::selection(plan, only.as_deref()) {
+        Ok(sel) => sel,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+    };
     if dry_run {
         let st = pipeline::status(plan, cache);
-        let sel = pipeline::exec::selection(plan, only.as_deref());
         let mut would = 0;
         for (s, ok) in st.iter().zip(&sel) {
             if *ok && (force || s.state != State::Fresh) {
@@ -197,9 +227,6 @@ fn run_plan(
                 );
             }
         }
-        if l.spec.report.is_some() && !crate::report_cmd::fresh(&l.spec.root, cache)? {
-            println!("would run report (results/ or the report code changed)");
-        }
         println!(
             "would_run={would} fresh={}",
             st.iter()
@@ -209,12 +236,9 @@ fn run_plan(
         );
         return Ok(0);
     }
-    let _lock = match Lock::acquire(cache) {
+    let _lock = match lock(cache) {
         Ok(l) => l,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return Ok(3);
-        }
+        Err(code) => return Ok(code),
     };
     let jobs = jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
@@ -242,29 +266,14 @@ fn run_plan(
     for p in &summary.published {
         eprintln!("published {}", p.display());
     }
-    // the report: a cached step over results/, also after failures (a study
-    // that did not run says so in its section)
-    if let Some(dest) = &l.spec.report {
-        match crate::report_cmd::step(&l.spec.root, dest, cache) {
-            Ok(o) => eprintln!(
-                "report {} {}",
-                match o {
-                    pipeline::finale::StepOutcome::Ran => "ran:",
-                    pipeline::finale::StepOutcome::Cached => "cached:",
-                },
-                dest.join("index.html").display()
-            ),
-            Err(e) => {
-                eprintln!("error: {e:#}");
-                println!(
-                    "ran={} cached={} failed={}",
-                    summary.ran,
-                    summary.cached,
-                    summary.failed + 1
-                );
-                return Ok(1);
-            }
-        }
+    if let (Some(dir), Some(o)) = (&plan.finale_dir, &summary.finale) {
+        let what = match o {
+            Outcome::Ran => "ran:",
+            Outcome::Cached => "cached:",
+            Outcome::Failed(_) => "failed:",
+            Outcome::Skipped(_) => "skipped:",
+        };
+        eprintln!("report {what} {}", dir.join("index.html").display());
     }
     println!(
         "ran={} cached={} failed={}",
@@ -339,10 +348,7 @@ fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
                 println!("input  {k} = {v}");
             }
             if s.state != State::Fresh {
-                if let Some(old) = cache
-                    .last(&s.id)
-                    .and_then(|r| pipeline::KeyParts::from_json(&r["parts"]))
-                {
+                if let Some(old) = cache.last(&s.id).map(|r| r.parts) {
                     println!("differences from the cached run:");
                     for d in p.diff(&old) {
                         println!("  {d}");
@@ -355,8 +361,38 @@ fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
     Ok(0)
 }
 
+/// `why` for a file of the report: the `report` node's record (the report's
+/// files carry no sidecars; the node's record names every one).
+fn why_report(file: &Path) -> Option<i32> {
+    let cache = Cache::open(Path::new(".")).ok()?;
+    let rec = cache.last(pipeline::plan::FINALE_ID)?;
+    let shown = file.to_string_lossy().replace('\\', "/");
+    let (rel, h) = rec
+        .outputs
+        .iter()
+        .filter(|(rel, _)| shown == **rel || shown.ends_with(&format!("/{rel}")))
+        .max_by_key(|(rel, _)| rel.len())?;
+    println!("{} was produced by task {} (as {rel})", file.display(), rec.id);
+    println!("  content hash {h}");
+    let now = store::hash_file(file).ok();
+    if now.as_deref() != Some(h.as_str()) {
+        println!("  (the file now holds {}: it was changed after the run)", now.unwrap_or_else(|| "nothing".into()));
+    }
+    println!("  code         {}", rec.parts.code);
+    for (k, h) in &rec.parts.inputs {
+        println!("  input        {k} ({})", &h[..12.min(h.len())]);
+    }
+    println!("  provenance   {}", rec.provenance);
+    Some(0)
+}
+
 pub fn why(file: &Path) -> Result<i32> {
     let prov = PathBuf::from(format!("{}.provenance.json", file.display()));
+    if !prov.is_file() {
+        if let Some(code) = why_report(file) {
+            return Ok(code);
+        }
+    }
     let text = std::fs::read_to_string(&prov)
         .with_context(|| format!("{} has no provenance ({})", file.display(), prov.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)?;
@@ -402,88 +438,25 @@ pub fn dag(file: &Path, profile: Option<String>, format: &str) -> Result<i32> {
 }
 
 pub fn verify(file: &Path, profile: Option<String>, rerun: usize) -> Result<i32> {
-    let l = match load(file)? {
-        Ok(l) => l,
-        Err(code) => return Ok(code),
-    };
-    let cache = Cache::open(&l.spec.root)?;
-    let mut bad = 0;
-    let objs = cache.objects();
-    for (h, p) in &objs {
-        let got = store::hash_file(p)?;
-        if &got != h {
-            bad += 1;
-            println!("CORRUPT {} (content hash {got})", p.display());
+    with_plan(file, profile, |_, plan, cache| {
+        let (n, bad) = pipeline::maintain::corrupt_objects(cache)?;
+        for c in &bad {
+            println!("CORRUPT {} (content hash {})", c.path.display(), c.content_hash);
         }
-    }
-    println!("objects={} corrupt={bad}", objs.len());
-    let mut nondet = 0;
-    if rerun > 0 {
-        let profile = profile_of(&l, profile)?;
-        let mut holder = vec![];
-        let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
-        let st = pipeline::status(&plan, &cache);
-        let fresh: Vec<usize> = (0..st.len())
-            .filter(|&k| st[k].state == State::Fresh)
-            .collect();
-        // a deterministic sample: every n-th fresh task
-        let step = (fresh.len() / rerun.max(1)).max(1);
-        for &k in fresh.iter().step_by(step).take(rerun) {
-            let t = &plan.tasks[k];
-            let rec = cache.record(st[k].key.as_ref().unwrap()).unwrap();
-            let tmp = cache
-                .dir
-                .join("tmp")
-                .join(format!("verify-{}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&tmp);
-            std::fs::create_dir_all(&tmp)?;
-            let parts = st[k].parts.as_ref().unwrap();
-            let cache = &cache;
-            let inputs: Vec<pipeline::Input> = t
-                .deps
-                .iter()
-                .flat_map(|&d| {
-                    let dt = &plan.tasks[d];
-                    parts
-                        .inputs
-                        .iter()
-                        .filter(move |(key, _)| key.starts_with(&format!("{}:", dt.id)))
-                        .map(move |(key, h)| pipeline::Input {
-                            task: dt.id.clone(),
-                            name: key[dt.id.len() + 1..].to_string(),
-                            path: cache.object_path(h),
-                            params: dt.params.clone(),
-                        })
-                })
-                .collect();
-            let ctx = pipeline::StageContext {
-                task_id: &t.id,
-                params: &t.params,
-                seed: t.seed,
-                inputs: &inputs,
-                out_dir: &tmp,
-                threads: 1,
-                progress: &|_| {},
-            };
-            t.stage
-                .run(&ctx)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", t.id))?;
-            let mut same = true;
-            for (name, h) in rec["outputs"].as_object().unwrap() {
-                let got = store::hash_file(&tmp.join(name)).unwrap_or_default();
-                if got != h.as_str().unwrap_or("") {
-                    same = false;
-                    println!("NONDETERMINISTIC {} output {name}", t.id);
+        println!("objects={n} corrupt={}", bad.len());
+        let mut nondet = 0;
+        if rerun > 0 {
+            let (ran, differ) = pipeline::maintain::rerun_sample(plan, cache, rerun)?;
+            for (id, names) in &differ {
+                for name in names {
+                    println!("NONDETERMINISTIC {id} output {name}");
                 }
             }
-            if !same {
-                nondet += 1;
-            }
-            let _ = std::fs::remove_dir_all(&tmp);
+            nondet = differ.len();
+            println!("rerun={ran} nondeterministic={nondet}");
         }
-        println!("rerun={} nondeterministic={nondet}", fresh.len().min(rerun));
-    }
-    Ok(if bad + nondet > 0 { 1 } else { 0 })
+        Ok(if bad.len() + nondet > 0 { 1 } else { 0 })
+    })
 }
 
 pub fn gc(file: &Path, profile: Option<String>) -> Result<i32> {
@@ -491,96 +464,38 @@ pub fn gc(file: &Path, profile: Option<String>) -> Result<i32> {
         Ok(l) => l,
         Err(code) => return Ok(code),
     };
-    let cache = Cache::open(&l.spec.root)?;
-    let _lock = match Lock::acquire(&cache) {
-        Ok(l) => l,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return Ok(3);
-        }
-    };
-    // keep the objects of every task record that is current in any profile
-    let mut keep = std::collections::BTreeSet::new();
-    let mut live_keys = std::collections::BTreeSet::new();
+    // check every input before touching anything
     let profiles = match profile {
-        Some(p) => vec![p],
+        Some(p) => match profile_of(&l, Some(p)) {
+            Ok(p) => vec![p],
+            Err(code) => return Ok(code),
+        },
         None => l.spec.profiles.clone(),
     };
-    for p in &profiles {
-        let mut holder = vec![];
-        let plan = pipeline::plan(&l.spec, &l.studies, p, &mut holder);
-        for s in pipeline::status(&plan, &cache) {
-            if let (State::Fresh, Some(k)) = (&s.state, &s.key) {
-                live_keys.insert(k.clone());
-                if let Some(r) = cache.record(k) {
-                    keep.extend(
-                        r["outputs"]
-                            .as_object()
-                            .unwrap()
-                            .values()
-                            .filter_map(|h| h.as_str().map(String::from)),
-                    );
-                }
-            }
-        }
-    }
-    let mut removed = 0;
-    for (h, p) in cache.objects() {
-        if !keep.contains(&h) {
-            std::fs::remove_file(&p)?;
-            removed += 1;
-        }
-    }
-    let mut records = 0;
-    for e in std::fs::read_dir(cache.dir.join("tasks"))?.flatten() {
-        let name = e
-            .file_name()
-            .to_string_lossy()
-            .trim_end_matches(".json")
-            .to_string();
-        if !live_keys.contains(&name) {
-            std::fs::remove_file(e.path())?;
-            records += 1;
-        }
-    }
+    let cache = Cache::open(&l.spec.root)?;
+    let _lock = match lock(&cache) {
+        Ok(l) => l,
+        Err(code) => return Ok(code),
+    };
+    let report = crate::report_cmd::ReportStage::new(&l);
+    let mut holders: Vec<Vec<_>> = profiles.iter().map(|_| vec![]).collect();
+    let plans: Vec<pipeline::Plan> = profiles
+        .iter()
+        .zip(holders.iter_mut())
+        .map(|(p, h)| pipeline::plan(&l.spec, &l.studies, p, h, Some(&report)))
+        .collect();
+    let r = pipeline::maintain::gc(&cache, &plans)?;
     println!(
-        "removed objects={removed} records={records} kept objects={}",
-        keep.len()
+        "removed objects={} records={} kept objects={}",
+        r.removed_objects, r.removed_records, r.kept_objects
     );
     Ok(0)
 }
 
-/// JSON Schema of the experiment format (for editors).
+/// JSON Schema of the experiment format (for editors), from the studies'
+/// declarations.
 pub fn schema() -> Result<i32> {
-    let scalar = serde_json::json!({"type": ["number", "integer", "string", "boolean"]});
-    let list = serde_json::json!({"type": "object", "additionalProperties": {"type": "array", "items": scalar, "minItems": 1}});
-    let grid = serde_json::json!({
-        "type": "object", "additionalProperties": false,
-        "properties": {"cartesian": list, "zip": list, "replicates": {"type": "integer", "minimum": 1}, "seed": {"type": "integer", "minimum": 0}}
-    });
-    let studies: Vec<&str> = studies::registry()
-        .iter()
-        .map(|s| s.name())
-        .collect::<Vec<_>>();
-    let s = serde_json::json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "repro experiment",
-        "type": "object",
-        "additionalProperties": false,
-        "required": ["name", "study"],
-        "properties": {
-            "name": {"type": "string"},
-            "study": {"enum": studies},
-            "description": {"type": "string"},
-            "parameters": {"type": "object", "additionalProperties": {"oneOf": [scalar, {
-                "type": "object", "additionalProperties": false, "required": ["default"],
-                "properties": {"default": scalar, "unit": {"type": "string"}, "min": {"type": "number"}, "max": {"type": "number"}, "description": {"type": "string"}}
-            }]}},
-            "grid": grid,
-            "profiles": {"type": "object", "additionalProperties": {"type": "object", "properties": {"grid": grid}, "additionalProperties": scalar}},
-            "stages": {"type": "array", "items": {"type": "string"}}
-        }
-    });
+    let s = pipeline::schema::experiment_schema(&studies::registry());
     println!("{}", serde_json::to_string_pretty(&s)?);
     Ok(0)
 }
@@ -593,9 +508,9 @@ pub fn run_quiet(file: &Path) -> Result<usize> {
     };
     let profile = l.spec.default_profile.clone();
     let mut holder = vec![];
-    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder);
+    let plan = pipeline::plan(&l.spec, &l.studies, &profile, &mut holder, None);
     let cache = Cache::open(&l.spec.root)?;
-    let _lock = Lock::acquire(&cache).map_err(|e| anyhow::anyhow!(e))?;
+    let _lock = Lock::acquire(&cache)?;
     let jobs = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);

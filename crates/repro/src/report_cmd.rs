@@ -1,36 +1,82 @@
-//! `repro report` and the report step at the end of `repro run`: the report
-//! crate's rendering behind the pipeline's cached step over `results/`.
+//! The report as the pipeline's last node (`Scope::Finale`): the stage that
+//! renders `report/` from the published tables, and `repro report`, which
+//! runs just that node over `results/` as they are.
 
 use anyhow::{Context, Result};
-use pipeline::finale::{StepOutcome, input_files, run_step, step_is_fresh, step_parts};
-use pipeline::{Cache, Lock};
-use std::path::{Path, PathBuf};
+use pipeline::{Scope, Stage, StageContext, StageError};
+use std::path::Path;
 
-/// What the report reads: the published tables and their provenance.
-const INPUTS: &[&str] = &[".parquet", ".provenance.json"];
-/// Files under the report directory that the report owns (stale ones are removed).
-const OWNED: &[&str] = &[".svg", ".png"];
-
-fn parts(root: &Path) -> Result<pipeline::KeyParts> {
-    let inputs = input_files(&root.join("results"), INPUTS).context("hashing results/")?;
-    Ok(step_parts("report", report::CODE_FINGERPRINT, inputs))
+/// The report stage: the registry's studies with the experiments that use
+/// them, rendered from the published files it is handed.
+pub struct ReportStage {
+    /// (study declaration, experiment names) in registry order.
+    pub studies: Vec<(&'static contract::StudyDecl, Vec<String>)>,
 }
 
-/// Whether the report of `root` is up to date (for `run --dry-run`).
-pub fn fresh(root: &Path, cache: &Cache) -> Result<bool> {
-    Ok(step_is_fresh(cache, &parts(root)?))
+impl ReportStage {
+    pub fn new(l: &crate::pipe::Loaded) -> ReportStage {
+        ReportStage {
+            studies: l
+                .studies
+                .iter()
+                .map(|s| {
+                    let exps = l
+                        .spec
+                        .experiments
+                        .iter()
+                        .filter(|e| e.study == s.name())
+                        .map(|e| e.name.clone())
+                        .collect();
+                    (s.decl(), exps)
+                })
+                .collect(),
+        }
+    }
 }
 
-/// Render (or restore from the cache) the report into `dest`.
-pub fn step(root: &Path, dest: &Path, cache: &Cache) -> Result<StepOutcome> {
-    let parts = parts(root)?;
-    let results = root.join("results");
-    run_step(cache, "report", &parts, dest, OWNED, |dir| {
-        report::render(&results, dir)
+impl Stage for ReportStage {
+    fn kind(&self) -> &'static str {
+        "report"
+    }
+    fn code_fingerprint(&self) -> String {
+        // the report code, and which studies and experiments it lays out
+        let mut s = report::CODE_FINGERPRINT.to_string();
+        for (d, exps) in &self.studies {
+            s.push_str(&format!("\n{}={}", d.name, exps.join(",")));
+        }
+        store::hash_bytes(s.as_bytes())
+    }
+    fn scope(&self) -> Scope {
+        Scope::Finale
+    }
+    fn after(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
+        // the inputs are results/<experiment>/<file> (and provenance): lay
+        // them out as a results tree for the renderer
+        let tree = ctx.out_dir.join(".results");
+        std::fs::create_dir_all(&tree)?;
+        for i in ctx.inputs {
+            let rel = i.name.strip_prefix("results/").unwrap_or(&i.name);
+            let dest = tree.join(rel);
+            std::fs::create_dir_all(dest.parent().unwrap_or(&tree))?;
+            std::fs::copy(&i.path, &dest)?;
+        }
+        let entries: Vec<report::StudyEntry> = self
+            .studies
+            .iter()
+            .map(|(decl, exps)| report::StudyEntry {
+                decl,
+                experiments: exps,
+            })
+            .collect();
+        let r = report::render(&tree, &entries, ctx.out_dir)
             .map(|_| ())
-            .map_err(|e| e.to_string())
-    })
-    .map_err(|e| anyhow::anyhow!("report: {e}"))
+            .map_err(|e| StageError::Failed(e.to_string()));
+        std::fs::remove_dir_all(&tree)?;
+        r
+    }
 }
 
 pub fn run(file: &Path, open: bool) -> Result<i32> {
@@ -39,16 +85,45 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         Err(code) => return Ok(code),
     };
     let root = &l.spec.root;
-    let dest: PathBuf = l.spec.report.clone().unwrap_or_else(|| root.join("report"));
-    let cache = Cache::open(root).context("opening .repro/")?;
-    let _lock = match Lock::acquire(&cache) {
+    let mut spec = l.spec.clone();
+    if spec.report.is_none() {
+        spec.report = Some(root.join("report"));
+    }
+    let stage = ReportStage::new(&l);
+    let mut holder = vec![];
+    let plan = pipeline::plan(
+        &spec,
+        &l.studies,
+        &spec.default_profile,
+        &mut holder,
+        Some(&stage),
+    );
+    let cache = pipeline::Cache::open(root).context("opening .repro/")?;
+    let _lock = match crate::pipe::lock(&cache) {
         Ok(l) => l,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return Ok(3);
-        }
+        Err(code) => return Ok(code),
     };
-    let outcome = step(root, &dest, &cache)?;
+    let k = plan.tasks.len() - 1;
+    let (ins, inputs) = pipeline::exec::finale_inputs(&plan.tasks[k], &plan, root);
+    let parts = pipeline::KeyParts::of(&plan.tasks[k], ins);
+    let commit = pipeline::exec::git_commit(root);
+    let (_, ran, _) = pipeline::exec::run_and_publish(
+        &plan,
+        k,
+        &parts,
+        &inputs,
+        &cache,
+        root,
+        false,
+        &pipeline::runner::RunTask {
+            threads: 1,
+            progress: &|_| {},
+            git_commit: commit.as_deref(),
+            commit: true,
+        },
+    )
+    .map_err(|e| anyhow::anyhow!("report: {e}"))?;
+    let dest = plan.finale_dir.clone().unwrap_or_else(|| root.join("report"));
     let index = dest.join("index.html");
     let index = index.canonicalize().unwrap_or(index);
     if open {
@@ -56,10 +131,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
     } else {
         println!(
             "report: {} ({})",
-            match outcome {
-                StepOutcome::Ran => "ran",
-                StepOutcome::Cached => "cached",
-            },
+            if ran { "ran" } else { "cached" },
             index.display()
         );
     }

@@ -9,7 +9,6 @@ pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 pub mod frames;
 pub mod hash;
 pub mod read;
-pub mod results;
 pub mod table;
 
 pub use frames::{ContactRow, ParticleRow, SimWriter, contacts_schema, frames_schema};

@@ -3,6 +3,7 @@
 //! (`pipeline::Stage`); the pipeline never sees physics.
 
 pub mod kiln;
+pub mod planned;
 pub mod walkers;
 
 mod fingerprints {
@@ -10,8 +11,14 @@ mod fingerprints {
 }
 
 /// Fingerprint of a stage: the given source files of this crate (paths under
-/// `src/`) plus the fingerprints of the crates it calls.
-pub fn stage_fingerprint(files: &[&str], crates: &[&str]) -> String {
+/// `src/`), the fingerprints of the crates it calls and the declarations of
+/// the tables it writes or reads (each table on its own, so editing one table
+/// re-runs only the stages that touch it).
+pub fn stage_fingerprint(
+    files: &[&str],
+    crates: &[&str],
+    tables: &[&contract::TableDecl],
+) -> String {
     let mut s = String::new();
     for f in files {
         let fp = fingerprints::FILES
@@ -28,10 +35,21 @@ pub fn stage_fingerprint(files: &[&str], crates: &[&str]) -> String {
         s.push_str(c);
         s.push('\n');
     }
+    for t in tables {
+        s.push_str(&format!("table {}={}\n", t.name, t.fingerprint()));
+    }
     fingerprint::hash_hex(s.as_bytes())
 }
 
-/// Every study of this build, for the pipeline's registry.
+/// The registry: every study of this build, in report order. The pipeline
+/// takes its stage kinds from here and the report its sections; adding a
+/// study is one module and one line here.
 pub fn registry() -> Vec<Box<dyn pipeline::Study>> {
-    vec![Box::new(walkers::RandomWalkers), Box::new(kiln::Kiln)]
+    vec![
+        Box::new(kiln::Kiln),
+        Box::new(planned::Planned(&planned::STIRRER)),
+        Box::new(planned::Planned(&planned::AZEMA)),
+        Box::new(planned::Planned(&planned::KRUYT)),
+        Box::new(walkers::RandomWalkers),
+    ]
 }

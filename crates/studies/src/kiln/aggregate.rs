@@ -1,6 +1,13 @@
-use super::tables;
-use pipeline::{Input, ParamsExt, Scope, Stage, StageContext, StageError};
-use store::{Cell, ColType, ColumnData, Table, TableSchema, TableWriter, read_table};
+//! The kiln's aggregate stage: the published tables gathered over all runs.
+
+use super::KilnParams;
+use contract::TableDecl;
+use contract::kiln::{
+    FIT, exponent, profiles, profiles_all, series, series_all, setup, setup_all, summary,
+    velocity_field, velocity_field_all,
+};
+use pipeline::{Input, Scope, Stage, StageContext, StageError};
+use store::{Cell, Column, ColType, ColumnData, Table, TableWriter, read_table};
 
 /// Gathers the per-run tables into `results/<experiment>/`: the summary (one
 /// row per run), the D* exponent per (dim, J), and the series, profiles and
@@ -12,11 +19,10 @@ pub struct Aggregate;
 fn row_cells(
     t: &Table,
     row: usize,
-    schema: &TableSchema,
+    columns: &[Column],
     task: &str,
 ) -> Result<Vec<Cell>, StageError> {
-    schema
-        .columns
+    columns
         .iter()
         .map(|c| match (c.ty, t.columns.get(c.name)) {
             (ColType::Str, Some(ColumnData::Str(v))) => Ok(Cell::Str(v[row].clone())),
@@ -30,25 +36,16 @@ fn row_cells(
         .collect()
 }
 
-/// Concatenate the input `name` of every run, each row led by the run's identity.
-fn gather(
-    ctx: &StageContext,
-    name: &str,
-    per_run: TableSchema,
-    out_name: &'static str,
-) -> Result<(), StageError> {
-    let schema = tables::gathered(&per_run, out_name);
-    let mut w = TableWriter::create(
-        &ctx.out_dir.join(format!("{out_name}.parquet")),
-        schema,
-        &[],
-    )?;
-    for input in ctx.inputs.iter().filter(|i| i.name == name) {
+/// Concatenate the per-run table `per_run` of every run into `all`, each row
+/// led by the run's identity (`contract::kiln::RUN_ID`).
+fn gather(ctx: &StageContext, per_run: &TableDecl, all: &TableDecl) -> Result<(), StageError> {
+    let mut w = TableWriter::create(&ctx.out_dir.join(all.file), all.schema(), &[])?;
+    for input in ctx.inputs.iter().filter(|i| i.name == per_run.file) {
         let t = read_table(&input.path)?;
         let id = identity(input)?;
         for row in 0..t.rows() {
             let mut cells = id.clone();
-            cells.extend(row_cells(&t, row, &per_run, &input.task)?);
+            cells.extend(row_cells(&t, row, per_run.columns, &input.task)?);
             w.push(&cells)?;
         }
     }
@@ -57,12 +54,12 @@ fn gather(
 }
 
 fn identity(input: &Input) -> Result<Vec<Cell>, StageError> {
-    let p = &input.params;
+    let p = KilnParams::read(&input.params)?;
     Ok(vec![
         Cell::Str(input.task.clone()),
-        Cell::U64(p.usize("dim")? as u64),
-        Cell::F64(p.f64("Fr")?),
-        Cell::F64(p.f64("J")?),
+        Cell::U64(p.dim),
+        Cell::F64(p.Fr),
+        Cell::F64(p.J),
     ])
 }
 
@@ -72,38 +69,57 @@ impl Stage for Aggregate {
     }
     fn code_fingerprint(&self) -> String {
         crate::stage_fingerprint(
-            &["kiln/aggregate.rs", "kiln/tables.rs"],
+            &["kiln/aggregate.rs"],
             &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[
+                &FIT,
+                &summary::TABLE,
+                &exponent::TABLE,
+                &series::TABLE,
+                &series_all::TABLE,
+                &profiles::TABLE,
+                &profiles_all::TABLE,
+                &velocity_field::TABLE,
+                &velocity_field_all::TABLE,
+                &setup::TABLE,
+                &setup_all::TABLE,
+            ],
         )
     }
     fn scope(&self) -> Scope {
         Scope::Aggregate
     }
     fn after(&self) -> &'static [&'static str] {
-        &["analyse"]
+        // simulate for the recorded setup of every run (Ω among it)
+        &["simulate", "analyse"]
     }
-    fn published(&self) -> &'static [&'static str] {
-        &[
-            "summary.parquet",
-            "dstar_exponent.parquet",
-            "series.parquet",
-            "profiles.parquet",
-            "velocity_field.parquet",
-        ]
+    fn published(&self) -> &'static [TableDecl] {
+        contract::kiln::PUBLISHED
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
-        let schema = tables::summary();
-        let mut w = TableWriter::create(&ctx.out_dir.join("summary.parquet"), schema.clone(), &[])?;
-        // (dim, J) → (Fr, D*) for the exponent of D* ∝ Ω^β (Ω ∝ √Fr)
+        let mut w = TableWriter::create(
+            &ctx.out_dir.join(summary::TABLE.file),
+            summary::TABLE.schema(),
+            &[],
+        )?;
+        // (dim, J) → (Fr, D*) for the exponent of D* ∝ Ω^β. Decision: the fit
+        // variable is the dimensionless drum speed Ω/√(g/R) = √Fr, not the
+        // recorded Ω in rad/s: within a (dim, J) group R is fixed, so β is the
+        // same, and the table stays bit-identical to the one published before
+        // Ω was recorded (ln Ω and ln √Fr differ by a constant, not in their
+        // rounding). Ω itself is in setup.parquet for whoever needs rad/s.
         let mut series: std::collections::BTreeMap<(u64, u64), Vec<(f64, f64)>> =
             std::collections::BTreeMap::new();
-        for input in ctx.inputs.iter().filter(|i| i.name == "fit.parquet") {
+        for input in ctx.inputs.iter().filter(|i| i.name == FIT.file) {
             let t = read_table(&input.path)?;
             for row in 0..t.rows() {
-                w.push(&row_cells(&t, row, &schema, &input.task)?)?;
-                if let (Some(dim), Some(j), Some(fr), Some(ds)) =
-                    (t.f64("dim"), t.f64("J"), t.f64("Fr"), t.f64("D_star"))
-                {
+                w.push(&row_cells(&t, row, summary::TABLE.columns, &input.task)?)?;
+                if let (Some(dim), Some(j), Some(fr), Some(ds)) = (
+                    t.f64(summary::DIM.name),
+                    t.f64(summary::J.name),
+                    t.f64(summary::FR.name),
+                    t.f64(summary::D_STAR.name),
+                ) {
                     series
                         .entry((dim[row] as u64, j[row].to_bits()))
                         .or_default()
@@ -113,8 +129,8 @@ impl Stage for Aggregate {
         }
         w.finish()?;
         let mut e = TableWriter::create(
-            &ctx.out_dir.join("dstar_exponent.parquet"),
-            tables::exponent(),
+            &ctx.out_dir.join(exponent::TABLE.file),
+            exponent::TABLE.schema(),
             &[],
         )?;
         for ((dim, jbits), pts) in &series {
@@ -136,14 +152,10 @@ impl Stage for Aggregate {
             ])?;
         }
         e.finish()?;
-        gather(ctx, "series.parquet", tables::series(), "series")?;
-        gather(ctx, "profiles.parquet", tables::profiles(), "profiles")?;
-        gather(
-            ctx,
-            "velocity_field.parquet",
-            tables::velocity_field(),
-            "velocity_field",
-        )?;
+        gather(ctx, &series::TABLE, &series_all::TABLE)?;
+        gather(ctx, &profiles::TABLE, &profiles_all::TABLE)?;
+        gather(ctx, &velocity_field::TABLE, &velocity_field_all::TABLE)?;
+        gather(ctx, &setup::TABLE, &setup_all::TABLE)?;
         Ok(())
     }
 }

@@ -1,9 +1,13 @@
-use super::tables;
+//! The kiln's analyse stage: ⟨c⟩(n), M(n), D, S, the flow regime and the
+//! velocity field of one run, from its frames and recorded setup.
+
+use super::KilnParams;
+use contract::kiln::{FIT, frame_stats, profiles, series, setup, velocity_field};
 use analysis::mixing::{
     Grid1, Grid2, Shape, concentration_profile, diffusion_eq7, diffusion_linear,
     entropy_mixing_index, mean_concentration, mixing_speed, theory_profile,
 };
-use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
+use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{Cell, TableWriter, read_table};
 
 pub struct Analyse;
@@ -41,6 +45,31 @@ pub fn classify(
     }
 }
 
+/// The derived quantities of a run as simulate recorded them (`setup.parquet`).
+struct Recorded {
+    dim: usize,
+    r_mean: f64,
+    big_r: f64,
+    length: f64,
+    omega: f64,
+}
+
+fn recorded(ctx: &StageContext, p: &KilnParams) -> Result<Recorded, StageError> {
+    let t = read_table(&input(ctx, setup::TABLE.file)?.path)?;
+    let one = |c: store::Column| {
+        t.f64(c.name)
+            .and_then(|v| v.first().copied())
+            .ok_or_else(|| StageError::Failed(format!("{}: no {}", setup::TABLE.file, c.name)))
+    };
+    Ok(Recorded {
+        dim: p.dim as usize,
+        r_mean: one(setup::R_MEAN)?,
+        big_r: one(setup::R)?,
+        length: one(setup::L)?,
+        omega: one(setup::OMEGA)?,
+    })
+}
+
 fn input<'a>(ctx: &'a StageContext, name: &str) -> Result<&'a pipeline::Input, StageError> {
     ctx.inputs
         .iter()
@@ -54,8 +83,16 @@ impl Stage for Analyse {
     }
     fn code_fingerprint(&self) -> String {
         crate::stage_fingerprint(
-            &["kiln/analyse.rs", "kiln/simulate.rs", "kiln/tables.rs"],
+            &["kiln/analyse.rs"],
             &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[
+                &setup::TABLE,
+                &frame_stats::TABLE,
+                &series::TABLE,
+                &profiles::TABLE,
+                &velocity_field::TABLE,
+                &FIT,
+            ],
         )
     }
     fn scope(&self) -> Scope {
@@ -65,10 +102,10 @@ impl Stage for Analyse {
         &["simulate"]
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
-        let p = ctx.params;
-        let s = super::simulate::setup(p)?;
+        let p = &KilnParams::read(ctx.params)?;
+        let s = recorded(ctx, p)?;
         let frames = read_table(&input(ctx, "frames.parquet")?.path)?;
-        let stats = read_table(&input(ctx, "frame_stats.parquet")?.path)?;
+        let stats = read_table(&input(ctx, frame_stats::TABLE.file)?.path)?;
         let col = |t: &store::Table, c: &str| {
             t.f64(c)
                 .ok_or_else(|| StageError::Failed(format!("missing column {c}")))
@@ -90,7 +127,7 @@ impl Stage for Analyse {
         } else {
             Shape::Disk
         };
-        let cell = p.f64("cell_over_r")? * s.r_mean;
+        let cell = p.cell_over_r * s.r_mean;
         let nl = (s.length / cell).floor().max(1.0) as usize;
         let slices = Grid1 {
             x0: -s.length / 2.0,
@@ -108,10 +145,13 @@ impl Stage for Analyse {
         let mut profiles: Vec<Vec<f64>> = vec![];
         // velocity field: sums over frames after the first revolution, per grid cell
         let mut vfield = vec![(0.0f64, 0.0f64, 0u64); grid.a.n * grid.b.n];
-        let air = col(&stats, "airborne_fraction")?;
-        let cat = col(&stats, "cataract_fraction")?;
-        let mut w =
-            TableWriter::create(&ctx.out_dir.join("series.parquet"), tables::series(), &[])?;
+        let air = col(&stats, frame_stats::AIRBORNE_FRACTION.name)?;
+        let cat = col(&stats, frame_stats::CATARACT_FRACTION.name)?;
+        let mut w = TableWriter::create(
+            &ctx.out_dir.join(series::TABLE.file),
+            series::TABLE.schema(),
+            &[],
+        )?;
         for f in 0..nframes {
             let rg = f * np..(f + 1) * np;
             let n = n_col[rg.start];
@@ -200,7 +240,7 @@ impl Stage for Analyse {
             cor.push(co);
         }
         w.finish()?;
-        let revs = p.f64("revolutions")?;
+        let revs = p.revolutions;
         let fail = |e: analysis::FitError| StageError::Failed(e.to_string());
         // D in m² per revolution; linear fit over n ∈ [1, revs] (spec CHOICE), eq (7) over all n
         let (d_lin, d_lin_err, lf, d7) = if s.dim == 3 {
@@ -215,8 +255,8 @@ impl Stage for Analyse {
         // profiles at a quarter, half, three quarters and the end of the run
         // against eq. (5) with the eq. (7) D (the paper's Fig. 6 uses n = 10…40)
         let mut pw = TableWriter::create(
-            &ctx.out_dir.join("profiles.parquet"),
-            tables::profiles(),
+            &ctx.out_dir.join(profiles::TABLE.file),
+            profiles::TABLE.schema(),
             &[],
         )?;
         let (mut sq, mut cnt) = (0.0, 0usize);
@@ -251,8 +291,8 @@ impl Stage for Analyse {
             f64::NAN
         };
         let mut vw = TableWriter::create(
-            &ctx.out_dir.join("velocity_field.parquet"),
-            tables::velocity_field(),
+            &ctx.out_dir.join(velocity_field::TABLE.file),
+            velocity_field::TABLE.schema(),
             &[],
         )?;
         let wall = s.omega * s.big_r;
@@ -280,19 +320,18 @@ impl Stage for Analyse {
         let regime = classify(
             fk,
             fc,
-            p.f64("regime_rolling_below")?,
-            p.f64("regime_cataracting_above")?,
-            p.f64("regime_centrifuging_above")?,
+            p.regime_rolling_below,
+            p.regime_cataracting_above,
+            p.regime_centrifuging_above,
         );
-        let mut out =
-            TableWriter::create(&ctx.out_dir.join("fit.parquet"), tables::summary(), &[])?;
+        let mut out = TableWriter::create(&ctx.out_dir.join(FIT.file), FIT.schema(), &[])?;
         let r2 = s.big_r * s.big_r;
         out.push(&[
             Cell::Str(ctx.task_id.to_string()),
             Cell::U64(s.dim as u64),
-            Cell::F64(p.f64("Fr")?),
-            Cell::F64(p.f64("J")?),
-            Cell::F64(p.f64("R_over_r")?),
+            Cell::F64(p.Fr),
+            Cell::F64(p.J),
+            Cell::F64(p.R_over_r),
             Cell::U64(np as u64),
             Cell::F64(revs),
             Cell::F64(d_lin / r2),

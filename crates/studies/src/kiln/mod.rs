@@ -13,16 +13,26 @@
 
 mod aggregate;
 mod analyse;
+pub mod params;
 mod simulate;
-pub mod tables;
 
+pub use params::KilnParams;
 use pipeline::{Stage, Study};
+
+/// The kiln's declaration: name, parameters, published tables.
+pub static DECL: contract::StudyDecl = contract::StudyDecl {
+    name: "rotary_kiln",
+    title: "Study 1: mixing in a horizontal rotary kiln, 3D and 2D (Finnie, Kruyt et al. 2005)",
+    summary: "longitudinal diffusion D, transverse mixing speed S, flow regimes, velocity fields",
+    params: KilnParams::DECLS,
+    tables: contract::kiln::PUBLISHED,
+};
 
 pub struct Kiln;
 
 impl Study for Kiln {
-    fn name(&self) -> &'static str {
-        "rotary_kiln"
+    fn decl(&self) -> &'static contract::StudyDecl {
+        &DECL
     }
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)> {
         vec![

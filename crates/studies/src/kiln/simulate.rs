@@ -3,25 +3,20 @@ use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle};
 use dem::{
     Cylinder, Dim, Dim2, Dim3, ParticleInit, Plane, SurfaceMotion, Vector, World, WorldConfig,
 };
-use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
+use super::KilnParams;
+use contract::kiln::{frame_stats, setup as setup_table};
+use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{ParticleRow, SimWriter};
 
 pub struct Simulate;
 
-/// Per-frame statistics written beside the frames.
-fn frame_stats_schema() -> store::TableSchema {
-    store::TableSchema {
-        name: "kiln_frame_stats",
-        columns: vec![
-            store::col("n", store::ColType::F64, "rev"),
-            store::col("airborne_fraction", store::ColType::F64, ""),
-            store::col("cataract_fraction", store::ColType::F64, ""),
-        ],
-    }
-}
-
-/// Drum and particle setup derived from the parameters.
+/// Drum and particle setup derived from the parameters: every derived
+/// quantity is computed here once and recorded in `setup.parquet`.
 pub(crate) struct Setup {
+    pub p: KilnParams,
+    pub g: f64,
+    /// Mass of a particle of the mean radius (a sphere, in 2D too).
+    pub m_mean: f64,
     pub dim: usize,
     pub r_mean: f64,
     pub big_r: f64,
@@ -31,12 +26,13 @@ pub(crate) struct Setup {
     pub kn: f64,
 }
 
-pub(crate) fn setup(p: &pipeline::Params) -> Result<Setup, StageError> {
-    let dim = p.usize("dim")?;
-    let r_mean = p.f64("r_mean")?;
-    let big_r = p.f64("R_over_r")? * r_mean;
-    let length = p.f64("L_over_R")? * big_r;
-    let j = p.f64("J")?;
+pub(crate) fn setup(params: &pipeline::Params) -> Result<Setup, StageError> {
+    let p = KilnParams::read(params)?;
+    let dim = p.dim as usize;
+    let r_mean = p.r_mean;
+    let big_r = p.R_over_r * r_mean;
+    let length = p.L_over_R * big_r;
+    let j = p.J;
     let n_particles = if dim == 3 {
         // N_p = J (5/9) V_kiln / V_p (the paper's 53,333 J at R/r̄ = 40, L/R = 2)
         (j * 5.0 / 9.0 * std::f64::consts::PI * big_r * big_r * length
@@ -44,13 +40,16 @@ pub(crate) fn setup(p: &pipeline::Params) -> Result<Setup, StageError> {
         .round() as usize
     } else {
         // N_p = J φ₂D (R/r̄)², φ₂D = 0.78 (spec A.4)
-        (j * p.f64("phi_2d")? * (big_r / r_mean).powi(2)).round() as usize
+        (j * p.phi_2d * (big_r / r_mean).powi(2)).round() as usize
     };
-    let g = 9.81;
-    let omega = (p.f64("Fr")? * g / big_r).sqrt();
-    let m_mean = p.f64("density")? * 4.0 / 3.0 * std::f64::consts::PI * r_mean.powi(3);
-    let kn = p.f64("kappa")? * m_mean * g / r_mean;
+    let g = p.g;
+    let omega = (p.Fr * g / big_r).sqrt();
+    let m_mean = p.density * 4.0 / 3.0 * std::f64::consts::PI * r_mean.powi(3);
+    let kn = p.kappa * m_mean * g / r_mean;
     Ok(Setup {
+        p,
+        g,
+        m_mean,
         dim,
         r_mean,
         big_r,
@@ -61,9 +60,10 @@ pub(crate) fn setup(p: &pipeline::Params) -> Result<Setup, StageError> {
     })
 }
 
-fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>, StageError> {
-    let e = p.f64("restitution")?;
-    let ratio = p.f64("kt_over_kn")?;
+fn build<D: Dim>(s: &Setup, seed: u64) -> Result<World<D>, StageError> {
+    let p = &s.p;
+    let e = p.restitution;
+    let ratio = p.kt_over_kn;
     let mut t = PairTable::new(3);
     // species 0 particles, 1 mantle, 2 end walls
     t.set(
@@ -73,7 +73,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
             s.kn,
             ratio * s.kn,
             e,
-            p.f64("mu_particles")?,
+            p.mu_particles,
             TangentialDamping::FromKt,
         ),
     );
@@ -84,7 +84,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
             s.kn,
             ratio * s.kn,
             e,
-            p.f64("mu_mantle")?,
+            p.mu_mantle,
             TangentialDamping::FromKt,
         ),
     );
@@ -95,21 +95,21 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
             s.kn,
             ratio * s.kn,
             e,
-            p.f64("mu_end_walls")?,
+            p.mu_end_walls,
             TangentialDamping::FromKt,
         ),
     );
     let mat = Material {
-        density: p.f64("density")?,
+        density: p.density,
         youngs_modulus: 1.0,
         poisson_ratio: 0.0,
     };
     // gravity along −z in 3D; the 2D world is the transverse plane, whose
     // (x, y) are the drum's (y, z), so gravity is along −y there
     let down = if D::D == 3 {
-        [0.0, 0.0, -9.81]
+        [0.0, 0.0, -s.g]
     } else {
-        [0.0, -9.81, 0.0]
+        [0.0, -s.g, 0.0]
     };
     let cfg = WorldConfig::<D> {
         dt: 1.0,
@@ -135,7 +135,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
             2,
         );
     }
-    let dist = SizeDistribution::kiln(s.r_mean, p.f64("std_over_mean")?, p.f64("max_over_min")?);
+    let dist = SizeDistribution::kiln(s.r_mean, p.std_over_mean, p.max_over_min);
     let rmax = dist.r_max();
     let region = if D::D == 3 {
         Region::Cylinder {
@@ -160,7 +160,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
     // spec A.3: lattice spacing 2.2 r_max; small drums (smoke/quick) need a
     // tighter lattice, so the spacing steps down (jitter ≤ the free gap) until it fits
     let mut sites = vec![];
-    for factor in [p.f64("fill_spacing")?, 2.1, 2.05, 2.02] {
+    for factor in [p.fill_spacing, 2.1, 2.05, 2.02] {
         let spacing = factor * rmax;
         let jitter = (0.05 * rmax).min(0.45 * (spacing - 2.0 * rmax));
         sites = jittered_lattice(
@@ -185,7 +185,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
     }
     for (k, (x, r)) in sites.into_iter().enumerate() {
         let v = D::vec_from3([rng.normal(), rng.normal(), rng.normal()])
-            * (0.01 * (9.81 * s.r_mean).sqrt());
+            * (0.01 * (s.g * s.r_mean).sqrt());
         w.add_particle(ParticleInit {
             id: k as u64,
             position: D::vec_from3(x),
@@ -196,7 +196,7 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
             tag: 0,
         });
     }
-    let dt = w.critical_dt() / p.f64("dt_factor")?;
+    let dt = w.critical_dt() / p.dt_factor;
     w.set_dt(dt);
     w.check_time_step()
         .map_err(|e| StageError::Failed(e.to_string()))?;
@@ -204,15 +204,14 @@ fn build<D: Dim>(p: &pipeline::Params, s: &Setup, seed: u64) -> Result<World<D>,
 }
 
 fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
-    let p = ctx.params;
-    let mut w = build::<D>(p, s, ctx.seed)?;
-    let m_mean = p.f64("density")? * 4.0 / 3.0 * std::f64::consts::PI * s.r_mean.powi(3);
-    let gr = 9.81 * s.r_mean;
+    let p = &s.p;
+    let mut w = build::<D>(s, ctx.seed)?;
+    let gr = s.g * s.r_mean;
     let crit = Settle {
-        ke_per_particle: p.f64("settle_ke")? * m_mean * gr,
-        max_speed: p.f64("settle_speed")? * gr.sqrt(),
+        ke_per_particle: p.settle_ke * s.m_mean * gr,
+        max_speed: p.settle_speed * gr.sqrt(),
         check_every: 200,
-        max_time: p.f64("settle_max_time")?,
+        max_time: p.settle_max_time,
     };
     settle(&mut w, &crit).map_err(|e| StageError::Failed(e.to_string()))?;
     // colour at n = 0: red (bit 0) if x ≥ 0 (3D, along the axis); black (bit 1)
@@ -239,8 +238,8 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     for k in 0..w.walls().len() {
         w.wall_mut(k).set_motion(motion);
     }
-    let revs = p.f64("revolutions")?;
-    let per_rev = p.usize("frames_per_rev")?.max(1);
+    let revs = p.revolutions;
+    let per_rev = (p.frames_per_rev as usize).max(1);
     let period = 2.0 * std::f64::consts::PI / s.omega;
     let steps_per_frame = ((period / per_rev as f64) / w.dt()).round().max(1.0) as u64;
     let frames = (revs * per_rev as f64).round() as u64;
@@ -253,9 +252,27 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         ("kiln.dt".into(), format!("{:?}", w.dt())),
     ];
     let mut out = SimWriter::create(ctx.out_dir, false, &meta)?;
+    let mut st = store::TableWriter::create(
+        &ctx.out_dir.join(setup_table::TABLE.file),
+        setup_table::TABLE.schema(),
+        &[],
+    )?;
+    st.push(&[
+        store::Cell::F64(s.g),
+        store::Cell::F64(s.omega),
+        store::Cell::F64(s.big_r),
+        store::Cell::F64(s.length),
+        store::Cell::U64(w.len() as u64),
+        store::Cell::F64(s.r_mean),
+        store::Cell::F64(s.m_mean),
+        store::Cell::F64(s.kn),
+        store::Cell::F64(w.dt()),
+        store::Cell::U64(steps_per_frame),
+    ])?;
+    st.finish()?;
     let mut stats = store::TableWriter::create(
-        &ctx.out_dir.join("frame_stats.parquet"),
-        frame_stats_schema(),
+        &ctx.out_dir.join(frame_stats::TABLE.file),
+        frame_stats::TABLE.schema(),
         &[],
     )?;
     // frame times are n = frame / per_rev revolutions after the start of rotation
@@ -290,11 +307,11 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     // "airborne" = in ballistic flight: no contact for at least the time of a
     // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); contacts are
     // sampled 20 times per such interval
-    let t_flight = (4.0 * s.r_mean / 9.81).sqrt();
+    let t_flight = (4.0 * s.r_mean / s.g).sqrt();
     // "in a cataract" = no contact for at least a free fall over
     // `cataract_fall_over_R`·R (CHOICE, default R/2): a flight across the drum,
     // which surface saltation in a rolling bed (hops of a few r̄) never makes
-    let t_cataract = (2.0 * ctx.params.f64("cataract_fall_over_R")? * s.big_r / 9.81).sqrt();
+    let t_cataract = (2.0 * p.cataract_fall_over_R * s.big_r / s.g).sqrt();
     let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
     let mut last_contact = vec![w.time(); w.len()];
     let observe = |w: &World<D>, last: &mut [f64]| {
@@ -341,6 +358,7 @@ impl Stage for Simulate {
         crate::stage_fingerprint(
             &["kiln/simulate.rs"],
             &[dem::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[&frame_stats::TABLE, &setup_table::TABLE],
         )
     }
     fn scope(&self) -> Scope {

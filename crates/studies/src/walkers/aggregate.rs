@@ -1,5 +1,8 @@
+//! The walkers' aggregate stage: one summary row per grid point.
+
+use contract::walkers::{diffusion, summary};
 use pipeline::{Scope, Stage, StageContext, StageError};
-use store::{Cell, TableWriter, read_table, results::walkers_summary_schema};
+use store::{Cell, Column, TableWriter, read_table};
 
 /// One row per grid point, published as `results/<experiment>/summary.parquet`.
 pub struct Aggregate;
@@ -9,7 +12,11 @@ impl Stage for Aggregate {
         "random_walkers.aggregate"
     }
     fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(&["walkers/aggregate.rs"], &[store::CODE_FINGERPRINT])
+        crate::stage_fingerprint(
+            &["walkers/aggregate.rs"],
+            &[store::CODE_FINGERPRINT],
+            &[&diffusion::TABLE, &summary::TABLE],
+        )
     }
     fn scope(&self) -> Scope {
         Scope::Aggregate
@@ -17,31 +24,31 @@ impl Stage for Aggregate {
     fn after(&self) -> &'static [&'static str] {
         &["analyse"]
     }
-    fn published(&self) -> &'static [&'static str] {
-        &["summary.parquet"]
+    fn published(&self) -> &'static [contract::TableDecl] {
+        contract::walkers::PUBLISHED
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
         let mut w = TableWriter::create(
-            &ctx.out_dir.join("summary.parquet"),
-            walkers_summary_schema(),
+            &ctx.out_dir.join(summary::TABLE.file),
+            summary::TABLE.schema(),
             &[],
         )?;
-        for input in ctx.inputs.iter().filter(|i| i.name == "diffusion.parquet") {
+        for input in ctx.inputs.iter().filter(|i| i.name == diffusion::TABLE.file) {
             let t = read_table(&input.path)?;
-            let get = |c: &str| {
-                t.f64(c)
+            let get = |c: Column| {
+                t.f64(c.name)
                     .and_then(|v| v.first().copied())
-                    .ok_or_else(|| StageError::Failed(format!("{}: no {c}", input.task)))
+                    .ok_or_else(|| StageError::Failed(format!("{}: no {}", input.task, c.name)))
             };
-            let (dt, df) = (get("D_true")?, get("D_fit")?);
+            let (dt, df) = (get(diffusion::D_TRUE)?, get(diffusion::D_FIT)?);
             w.push(&[
                 Cell::Str(input.task.clone()),
-                Cell::U64(get("walkers")? as u64),
-                Cell::U64(get("seed")? as u64),
+                Cell::U64(get(diffusion::WALKERS)? as u64),
+                Cell::U64(get(diffusion::SEED)? as u64),
                 Cell::F64(dt),
                 Cell::F64(df),
-                Cell::F64(get("D_fit_stderr")?),
-                Cell::F64(get("D_linear")?),
+                Cell::F64(get(diffusion::D_FIT_STDERR)?),
+                Cell::F64(get(diffusion::D_LINEAR)?),
                 Cell::F64(df / dt - 1.0),
             ])?;
         }

@@ -1,5 +1,9 @@
-use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
-use store::{Cell, TableWriter, read_table, results::diffusion_fit_schema};
+//! The walkers' analyse stage: D from the mean squared displacement.
+
+use super::WalkerParams;
+use contract::walkers::diffusion;
+use pipeline::{Scope, Stage, StageContext, StageError};
+use store::{Cell, TableWriter, read_table};
 
 /// D from the MSD of the frames: linear regression and an argmin fit.
 pub struct Analyse;
@@ -12,6 +16,7 @@ impl Stage for Analyse {
         crate::stage_fingerprint(
             &["walkers/analyse.rs"],
             &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[&diffusion::TABLE],
         )
     }
     fn scope(&self) -> Scope {
@@ -33,7 +38,8 @@ impl Stage for Analyse {
         let x = t
             .f64("x")
             .ok_or_else(|| StageError::Failed("frames without x".into()))?;
-        let n = ctx.params.usize("walkers")?;
+        let p = WalkerParams::read(ctx.params)?;
+        let n = p.walkers as usize;
         let frames = time.len() / n.max(1);
         let x0 = &x[..n];
         let mut ts = vec![];
@@ -42,12 +48,12 @@ impl Stage for Analyse {
             ts.push(time[f * n]);
             msd.push(analysis::diffusion::msd(x0, &x[f * n..(f + 1) * n]) / n as f64);
         }
-        let d_true = ctx.params.f64("D")?;
+        let d_true = p.D;
         let fit = analysis::diffusion::fit_msd(&ts, &msd, 1, 100.0 * d_true)
             .map_err(|e| StageError::Failed(e.to_string()))?;
         let mut w = TableWriter::create(
-            &ctx.out_dir.join("diffusion.parquet"),
-            diffusion_fit_schema(),
+            &ctx.out_dir.join(diffusion::TABLE.file),
+            diffusion::TABLE.schema(),
             &[],
         )?;
         w.push(&[

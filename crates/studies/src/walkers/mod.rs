@@ -6,15 +6,26 @@
 
 mod aggregate;
 mod analyse;
+pub mod params;
 mod simulate;
 
+pub use params::WalkerParams;
 use pipeline::{Stage, Study};
+
+/// The walkers' declaration: name, parameters, published tables.
+pub static DECL: contract::StudyDecl = contract::StudyDecl {
+    name: "random_walkers",
+    title: "Check study: random walkers with a known diffusion coefficient",
+    summary: "the diffusion coefficient recovered by the MSD fits",
+    params: WalkerParams::DECLS,
+    tables: contract::walkers::PUBLISHED,
+};
 
 pub struct RandomWalkers;
 
 impl Study for RandomWalkers {
-    fn name(&self) -> &'static str {
-        "random_walkers"
+    fn decl(&self) -> &'static contract::StudyDecl {
+        &DECL
     }
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)> {
         vec![

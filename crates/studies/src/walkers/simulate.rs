@@ -1,4 +1,7 @@
-use pipeline::{ParamsExt, Scope, Stage, StageContext, StageError};
+//! The walkers' simulate stage: Gaussian 1D walks written as frames.
+
+use super::WalkerParams;
+use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{ParticleRow, SimWriter};
 
 /// Gaussian 1D walkers: x += √(2 D dt) ξ per step, frames every `frame_every` steps.
@@ -12,6 +15,7 @@ impl Stage for Simulate {
         crate::stage_fingerprint(
             &["walkers/simulate.rs"],
             &[dem::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[],
         )
     }
     fn scope(&self) -> Scope {
@@ -21,11 +25,9 @@ impl Stage for Simulate {
         &[]
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
-        let n = ctx.params.usize("walkers")?;
-        let d = ctx.params.f64("D")?;
-        let dt = ctx.params.f64("dt")?;
-        let steps = ctx.params.usize("steps")?;
-        let every = ctx.params.usize("frame_every")?.max(1);
+        let p = WalkerParams::read(ctx.params)?;
+        let (n, d, dt) = (p.walkers as usize, p.D, p.dt);
+        let (steps, every) = (p.steps as usize, p.frame_every.max(1) as usize);
         let mut rng = dem::rng::Rng::new(ctx.seed);
         let mut x = vec![0.0f64; n];
         let mut w = SimWriter::create(

@@ -1,0 +1,156 @@
+//! Store maintenance: `verify` (re-hash every object; re-run a sample of
+//! cached tasks to catch nondeterminism) and `gc` (drop what no current task
+//! of any profile needs).
+
+use crate::cache::Cache;
+use crate::error::PipelineError;
+use crate::exec::{State, finale_inputs, status};
+use crate::plan::Plan;
+use crate::runner::{RunTask, run_task};
+use crate::stage::{Input, Scope};
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+
+/// An object whose bytes do not match its name.
+#[derive(Debug)]
+pub struct Corrupt {
+    pub path: PathBuf,
+    pub content_hash: String,
+}
+
+/// Re-hash every object of the store.
+pub fn corrupt_objects(cache: &Cache) -> Result<(usize, Vec<Corrupt>), PipelineError> {
+    let objs = cache.objects();
+    let mut bad = vec![];
+    for (h, p) in &objs {
+        let got = store::hash_file(p).map_err(|source| PipelineError::Io {
+            path: p.display().to_string(),
+            source,
+        })?;
+        if &got != h {
+            bad.push(Corrupt {
+                path: p.clone(),
+                content_hash: got,
+            });
+        }
+    }
+    Ok((objs.len(), bad))
+}
+
+/// Re-run up to `n` fresh tasks of `plan` (every k-th, a deterministic
+/// sample) without touching the store; returns how many ran and, per task
+/// whose outputs differ from the stored ones, the differing output names.
+pub fn rerun_sample(
+    plan: &Plan,
+    cache: &Cache,
+    n: usize,
+) -> Result<(usize, Vec<(String, Vec<String>)>), PipelineError> {
+    let st = status(plan, cache);
+    let fresh: Vec<usize> = (0..st.len())
+        .filter(|&k| st[k].state == State::Fresh && plan.tasks[k].stage.scope() != Scope::Finale)
+        .collect();
+    let step = (fresh.len() / n.max(1)).max(1);
+    let mut ran = 0;
+    let mut differ = vec![];
+    for &k in fresh.iter().step_by(step).take(n) {
+        let t = &plan.tasks[k];
+        let (Some(key), Some(parts)) = (&st[k].key, &st[k].parts) else {
+            continue;
+        };
+        let Some(rec) = cache.record(key) else {
+            continue;
+        };
+        let inputs: Vec<Input> = if t.stage.scope() == Scope::Finale {
+            finale_inputs(t, plan, cache.dir.parent().unwrap_or(cache.dir.as_path())).1
+        } else {
+            t.deps
+                .iter()
+                .flat_map(|&d| {
+                    let dt = &plan.tasks[d];
+                    let prefix = format!("{}:", dt.id);
+                    parts
+                        .inputs
+                        .iter()
+                        .filter(move |(key, _)| key.starts_with(&prefix))
+                        .map(move |(key, h)| Input {
+                            task: dt.id.clone(),
+                            name: key[dt.id.len() + 1..].to_string(),
+                            path: cache.object_path(h),
+                            params: dt.params.clone(),
+                        })
+                })
+                .collect()
+        };
+        let run = run_task(
+            cache,
+            t,
+            parts,
+            &inputs,
+            &RunTask {
+                threads: 1,
+                progress: &|_| {},
+                git_commit: None,
+                commit: false,
+            },
+        )?;
+        ran += 1;
+        let names: Vec<String> = rec
+            .outputs
+            .iter()
+            .filter(|(name, h)| run.outputs.get(*name) != Some(h))
+            .map(|(name, _)| name.clone())
+            .collect();
+        if !names.is_empty() {
+            differ.push((t.id.clone(), names));
+        }
+    }
+    Ok((ran, differ))
+}
+
+/// What [`gc`] removed.
+#[derive(Debug, Default)]
+pub struct GcReport {
+    pub removed_objects: usize,
+    pub removed_records: usize,
+    pub kept_objects: usize,
+}
+
+/// Remove every object and record that no fresh task of `plans` (one per
+/// profile) uses. The caller holds the lock and has checked its inputs.
+pub fn gc(cache: &Cache, plans: &[Plan]) -> Result<GcReport, PipelineError> {
+    let mut keep = BTreeSet::new();
+    let mut live_keys = BTreeSet::new();
+    for plan in plans {
+        for s in status(plan, cache) {
+            if let (State::Fresh, Some(k)) = (&s.state, &s.key) {
+                if let Some(r) = cache.record(k) {
+                    live_keys.insert(k.clone());
+                    keep.extend(r.outputs.into_values());
+                }
+            }
+        }
+    }
+    let io = |p: &std::path::Path| {
+        let path = p.display().to_string();
+        move |source| PipelineError::Io { path, source }
+    };
+    let mut rep = GcReport {
+        kept_objects: keep.len(),
+        ..Default::default()
+    };
+    for (h, p) in cache.objects() {
+        if !keep.contains(&h) {
+            std::fs::remove_file(&p).map_err(io(&p))?;
+            rep.removed_objects += 1;
+        }
+    }
+    let tasks = cache.dir.join("tasks");
+    for e in std::fs::read_dir(&tasks).map_err(io(&tasks))?.flatten() {
+        let name = e.file_name().to_string_lossy().trim_end_matches(".json").to_string();
+        if !live_keys.contains(&name) {
+            std::fs::remove_file(e.path()).map_err(io(&e.path()))?;
+            rep.removed_records += 1;
+        }
+    }
+    Ok(rep)
+}
