@@ -75,19 +75,6 @@ pub struct PairParams {
     pub mu: f64,
 }
 
-/// Input for one pair of the table, before resolution.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct PairSpec {
-    pub restitution: f64,
-    pub friction: f64,
-    /// Linear law: N/m.
-    pub kn: Option<f64>,
-    /// Linear law: N/m (defaults to `kt_over_kn · kn`).
-    pub kt: Option<f64>,
-    pub kt_over_kn: f64,
-    pub tangential_damping: TangentialDamping,
-}
-
 impl PairParams {
     /// Linear spring–dashpot pair.
     pub fn linear(

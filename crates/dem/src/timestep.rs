@@ -19,11 +19,6 @@ pub fn rayleigh_time(radius: f64, m: &Material) -> f64 {
     std::f64::consts::PI * radius * (m.density / g).sqrt() / (0.1631 * m.poisson_ratio + 0.8766)
 }
 
-/// Hertz contact duration 2.87 (m*²/(R* Y*² v))^{1/5}.
-pub fn hertz_time(mstar: f64, rstar: f64, ystar: f64, v: f64) -> f64 {
-    2.87 * (mstar * mstar / (rstar * ystar * ystar * v)).powf(0.2)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -493,29 +493,6 @@ impl<D: Dim> World<D> {
         }
     }
 
-    /// Zero all velocities (e.g. between settling and a production run).
-    pub fn freeze(&mut self) {
-        self.kick_pending = false;
-        for k in 0..self.len() {
-            self.v[k] = D::V::zero();
-            self.w[k] = D::A::zero();
-        }
-    }
-
-    /// Remove particles for which `keep` is false (e.g. ones that escaped).
-    pub fn retain(&mut self, keep: impl Fn(u64, [f64; 3]) -> bool) {
-        self.flush_kick();
-        let sel: Vec<usize> = (0..self.len())
-            .filter(|&k| keep(self.id[k], self.x[k].to3()))
-            .collect();
-        self.permute(&sel);
-        self.hist.clear();
-        self.pflags.clear();
-        self.plan = BlockPlan::default();
-        self.nl = VerletList::default();
-        self.need_rebuild = true;
-    }
-
     fn effective_skin(&self) -> f64 {
         if let Some(s) = self.cfg.skin {
             return s;
