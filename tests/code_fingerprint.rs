@@ -136,7 +136,7 @@ fn code_changes_rerun_exactly_the_stages_they_implement() {
 
     // a comment in the engine, a doc comment in the study and the README: nothing runs
     edit(
-        &ws.join("crates/dem/src/world.rs"),
+        &ws.join("crates/dem/src/world/mod.rs"),
         "//! The simulation state and the time step.",
         "//! The simulation state and the time step (edited comment).",
     );

@@ -1,0 +1,166 @@
+//! The simulation state and the time step.
+//!
+//! Storage is structure-of-arrays in *storage order*, which the engine
+//! re-sorts by cell from time to time for cache locality; every particle keeps
+//! its user-given `id`, and everything leaving the engine (frames, contacts,
+//! the state hash) is ordered by id.
+//!
+//! One step (velocity Verlet, as LAMMPS/LIGGGHTS `nve/sphere`):
+//! 1. half kick + drift: `v += (F/m + g) dt/2`, `ω += T/I dt/2`, `x += v dt`;
+//! 2. rebuild the Verlet list if some particle moved more than skin/2
+//!    (tangential histories are carried across);
+//! 3. pair kernel over the half list (parallel over fixed chunks of rows), each
+//!    pair's force and torques written to its own slot;
+//! 4. gather per particle in a fixed order (own row, then reverse index), wall
+//!    contacts, second half kick.
+//!
+//! No step depends on the thread count or on hash-map order, so results are
+//! bitwise identical for 1, 2, … threads (tested).
+//!
+//! The module is split by concern:
+//! - `setup`: construction, particles and walls, accessors, input validation;
+//! - `limits`: critical time step and stability limit;
+//! - `neighbors`: Verlet-list rebuild and the spatial re-sort;
+//! - `step`: the velocity-Verlet step and the force evaluation it calls;
+//! - `pairs`: the deterministic parallel pair pass;
+//! - `walls`: wall candidates, wall contacts, moving walls;
+//! - `observe`: what leaves the engine (particles, contacts, energies, state bytes).
+
+use crate::contact::{ContactOptions, Material, PairTable};
+use crate::math::{Dim, Vector};
+use crate::neighbor::VerletList;
+use crate::wall::Wall;
+
+mod limits;
+mod neighbors;
+mod observe;
+mod pairs;
+mod setup;
+mod step;
+mod walls;
+
+pub use observe::{ContactState, ParticleState};
+pub use pairs::MIN_BLOCK;
+pub(crate) use pairs::{BlockPlan, PairForce};
+pub(crate) use walls::WallSlot;
+
+/// How mass and rotational inertia follow from the radius.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum MassModel {
+    /// m = ρ 4/3 π r³, I = 2/5 m r² (3D, and 2D "spheres restricted to the plane").
+    Sphere,
+    /// m = ρ π r² t, I = 1/2 m r² (2D disks of thickness t).
+    Disk { thickness: f64 },
+}
+
+impl MassModel {
+    pub fn mass(&self, density: f64, r: f64) -> f64 {
+        match self {
+            MassModel::Sphere => density * 4.0 / 3.0 * std::f64::consts::PI * r * r * r,
+            MassModel::Disk { thickness } => density * std::f64::consts::PI * r * r * thickness,
+        }
+    }
+    pub fn inertia(&self, mass: f64, r: f64) -> f64 {
+        match self {
+            MassModel::Sphere => 0.4 * mass * r * r,
+            MassModel::Disk { .. } => 0.5 * mass * r * r,
+        }
+    }
+}
+
+/// A particle to add.
+#[derive(Copy, Clone, Debug)]
+pub struct ParticleInit<D: Dim> {
+    pub id: u64,
+    pub position: D::V,
+    pub velocity: D::V,
+    pub omega: D::A,
+    pub radius: f64,
+    /// Species (material) index into the pair table.
+    pub species: u32,
+    /// Free label carried to the output (colour, type).
+    pub tag: u32,
+}
+
+/// Engine settings.
+#[derive(Clone, Debug)]
+pub struct WorldConfig<D: Dim> {
+    pub dt: f64,
+    pub gravity: D::V,
+    pub contact: ContactOptions,
+    /// Neighbour-list skin (m). `None`: 10 % of the largest diameter.
+    pub skin: Option<f64>,
+    /// Re-sort particles by cell every this many list rebuilds (0 = never).
+    pub resort_every: u32,
+    /// Stop with an error when an overlap exceeds this fraction of the smaller radius.
+    pub max_overlap_fraction: f64,
+    pub mass_model: MassModel,
+}
+
+impl<D: Dim> Default for WorldConfig<D> {
+    fn default() -> Self {
+        WorldConfig {
+            dt: 1e-6,
+            gravity: D::V::zero(),
+            contact: ContactOptions::default(),
+            skin: None,
+            resort_every: 1,
+            max_overlap_fraction: 0.4,
+            mass_model: MassModel::Sphere,
+        }
+    }
+}
+
+pub struct World<D: Dim> {
+    pub(crate) id: Vec<u64>,
+    pub(crate) x: Vec<D::V>,
+    pub(crate) v: Vec<D::V>,
+    pub(crate) w: Vec<D::A>,
+    pub(crate) f: Vec<D::V>,
+    pub(crate) t: Vec<D::A>,
+    pub(crate) r: Vec<f64>,
+    pub(crate) inv_m: Vec<f64>,
+    pub(crate) inv_i: Vec<f64>,
+    pub(crate) species: Vec<u32>,
+    pub(crate) tag: Vec<u32>,
+    pub(crate) x_ref: Vec<D::V>,
+    /// Tangential spring of each Verlet-list pair.
+    pub(crate) hist: Vec<D::V>,
+    /// Per pair: bit 0 touching, bit 1 sliding (kept apart from `hist` so that
+    /// the many non-touching pairs cost one byte of traffic).
+    pub(crate) pflags: Vec<u8>,
+    /// Pass-A forces of the block-crossing pairs (indexed like `plan.remote`).
+    pub(crate) remote_force: Vec<PairForce<D>>,
+    /// Force on i of every touching pair, written only while recording.
+    pub(crate) rec_force: Vec<D::V>,
+    record: bool,
+    rec_valid: bool,
+    /// The second half kick of the last step has not been applied to `v`, `w`
+    /// yet: it is done at the start of the next step's drift pass (one pass
+    /// over the particles less per step). Readers see the kicked values
+    /// through [`World::vel`] and [`World::spin`], computed with the same
+    /// operations, so nothing observable changes.
+    kick_pending: bool,
+    pub(crate) plan: BlockPlan,
+    pub(crate) wall_slots: Vec<WallSlot<D>>,
+    /// 1 where (particle, wall) touched at the last evaluation: a compact copy
+    /// of `wall_slots[..].flags & 1`, so that the many non-touching checks do
+    /// not pull the wide slots through the cache.
+    pub(crate) wall_touch: Vec<u8>,
+    /// Per wall, the particles (sorted) within `skin` of it at the last list
+    /// build: only they can touch it before the next build, since nothing
+    /// moves more than skin/2 in between (analytic walls do not move; a wall
+    /// with moving geometry must force a rebuild when it has moved skin/2).
+    pub(crate) wall_cand: Vec<Vec<u32>>,
+    pub(crate) nl: VerletList,
+    pub(crate) walls: Vec<Box<dyn Wall<D>>>,
+    pub(crate) wall_species: Vec<u32>,
+    pub table: PairTable,
+    pub materials: Vec<Material>,
+    pub cfg: WorldConfig<D>,
+    skin: f64,
+    time: f64,
+    step: u64,
+    rebuilds: u64,
+    need_rebuild: bool,
+}

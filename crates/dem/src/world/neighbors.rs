@@ -1,0 +1,144 @@
+//! Neighbour-list rebuild and the spatial (Morton) re-sort of the particles,
+//! with the tangential histories carried across both.
+
+use super::{BlockPlan, World};
+use crate::math::{Dim, Vector};
+use crate::neighbor::{CHUNK, CellGrid, VerletList};
+use rayon::prelude::*;
+
+impl<D: Dim> World<D> {
+    pub(super) fn effective_skin(&self) -> f64 {
+        if let Some(s) = self.cfg.skin {
+            return s;
+        }
+        // default: 10 % of the largest diameter
+        0.2 * self.r.iter().cloned().fold(0.0, f64::max)
+    }
+
+    pub(super) fn r_max(&self) -> f64 {
+        self.r.iter().cloned().fold(0.0, f64::max)
+    }
+
+    /// Reorder every per-particle array: new index k takes old index `sel[k]`
+    /// (`sel` may drop particles). Pair state must be rebuilt afterwards.
+    pub(super) fn permute(&mut self, sel: &[usize]) {
+        fn take<T: Copy + Send + Sync>(v: &mut Vec<T>, sel: &[usize]) {
+            let nv: Vec<T> = sel.par_iter().with_min_len(CHUNK).map(|&k| v[k]).collect();
+            *v = nv;
+        }
+        take(&mut self.id, sel);
+        take(&mut self.x, sel);
+        take(&mut self.v, sel);
+        take(&mut self.w, sel);
+        take(&mut self.f, sel);
+        take(&mut self.t, sel);
+        take(&mut self.r, sel);
+        take(&mut self.inv_m, sel);
+        take(&mut self.inv_i, sel);
+        take(&mut self.species, sel);
+        take(&mut self.tag, sel);
+        take(&mut self.x_ref, sel);
+        let nw = self.walls.len();
+        if nw > 0 {
+            let mut ws = Vec::with_capacity(sel.len() * nw);
+            for &k in sel {
+                ws.extend_from_slice(&self.wall_slots[k * nw..(k + 1) * nw]);
+            }
+            self.wall_slots = ws;
+            self.wall_touch = self.wall_slots.iter().map(|s| s.flags & 1).collect();
+        }
+    }
+
+    /// Rebuild the Verlet list (optionally re-sorting particles by cell) and
+    /// carry every tangential history across.
+    pub(super) fn rebuild(&mut self) {
+        self.skin = self.effective_skin();
+        let cell = 2.0 * self.r_max() + self.skin;
+        let mut grid = CellGrid::build::<D>(&self.x, cell);
+        let resort = self.cfg.resort_every > 0 && self.rebuilds % self.cfg.resort_every as u64 == 0;
+        let n = self.len();
+        // old index of each new index
+        let old_of: Vec<u32> = if resort {
+            // Z-order (Morton) of the cells: neighbours in every direction stay
+            // close in memory, not only along x as with cell-major order
+            let spread = |mut v: u64| {
+                let mut out = 0u64;
+                for b in 0..21 {
+                    out |= ((v & 1) << (b * 3)) as u64;
+                    v >>= 1;
+                }
+                out
+            };
+            let mut keyed: Vec<(u64, u32)> = (0..n)
+                .into_par_iter()
+                .with_min_len(CHUNK)
+                .map(|k| {
+                    let c = grid.cell_of[k] as usize;
+                    let (cx, cy, cz) = (
+                        c % grid.dims[0],
+                        (c / grid.dims[0]) % grid.dims[1],
+                        c / (grid.dims[0] * grid.dims[1]),
+                    );
+                    (
+                        spread(cx as u64) | (spread(cy as u64) << 1) | (spread(cz as u64) << 2),
+                        k as u32,
+                    )
+                })
+                .collect();
+            keyed.par_sort_unstable();
+            let order: Vec<usize> = keyed.iter().map(|&(_, k)| k as usize).collect();
+            self.permute(&order);
+            let old_of: Vec<u32> = order.iter().map(|&k| k as u32).collect();
+            // re-bin in the new order (cheap; keeps the grid consistent)
+            grid = CellGrid::build::<D>(&self.x, cell);
+            old_of
+        } else {
+            (0..n as u32).collect()
+        };
+        let nl = VerletList::build::<D>(&self.x, &self.r, self.skin, &grid);
+        let old_nl = std::mem::take(&mut self.nl);
+        let old_hist = std::mem::take(&mut self.hist);
+        let old_flags = std::mem::take(&mut self.pflags);
+        let mut hist = vec![D::V::zero(); nl.pairs()];
+        let mut flags = vec![0u8; nl.pairs()];
+        if !old_hist.is_empty() {
+            hist.par_chunks_mut(CHUNK)
+                .zip(flags.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (hc, fc))| {
+                    // row of pair k: advance through start[]
+                    let k0 = c * CHUNK;
+                    let mut i = nl.start.partition_point(|&s| (s as usize) <= k0) - 1;
+                    for o in 0..hc.len() {
+                        let k = k0 + o;
+                        while nl.start[i + 1] as usize <= k {
+                            i += 1;
+                        }
+                        let j = nl.j[k] as usize;
+                        let (oi, oj) = (old_of[i], old_of[j]);
+                        let (a, b, sign) = if oi < oj {
+                            (oi, oj, 1.0)
+                        } else {
+                            (oj, oi, -1.0)
+                        };
+                        if let Some(ok) = old_nl.find(a as usize, b) {
+                            if old_flags[ok] & 1 != 0 {
+                                hc[o] = old_hist[ok] * sign;
+                                fc[o] = old_flags[ok];
+                            }
+                        }
+                    }
+                });
+        }
+        self.rec_force = vec![D::V::zero(); hist.len()];
+        self.rec_valid = false;
+        self.plan = BlockPlan::default();
+        self.hist = hist;
+        self.pflags = flags;
+        self.nl = nl;
+        self.x_ref.clone_from(&self.x);
+        self.wall_candidates();
+        self.rebuilds += 1;
+        self.need_rebuild = false;
+    }
+}

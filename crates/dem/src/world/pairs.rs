@@ -1,0 +1,383 @@
+//! The deterministic pair pass.
+//!
+//! Invariant: the forces and torques it produces are bitwise equal to those of
+//! the plain serial loop "for each row i in storage order, for each pair (i, j)
+//! of the half list in pair order: f[i] += F, f[j] −= F", whatever the thread
+//! count and block size; that is, the serial floating-point order is
+//! reproduced for any thread count. Every change here must keep it (tests:
+//! `bitwise_identical_for_1_2_4_threads`, equal `repro bench drum` state
+//! hashes for 1 and 2 threads).
+
+use super::World;
+use crate::contact::{ContactInput, contact_force};
+use crate::math::{Dim, Vector};
+use crate::neighbor::VerletList;
+use rayon::prelude::*;
+
+/// Smallest block of the parallel pair pass.
+pub const MIN_BLOCK: usize = 1024;
+
+/// Force of a pair that crosses blocks of the parallel pair pass (force on i,
+/// torques on i and j), kept from pass A for the gathers.
+#[derive(Copy, Clone, Debug, Default)]
+pub(crate) struct PairForce<D: Dim> {
+    pub force: D::V,
+    pub tq_i: D::A,
+    pub tq_j: D::A,
+    pub touching: bool,
+}
+
+/// How the pair pass is split into blocks of consecutive particles, with the
+/// pairs that cross blocks listed once per list build.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BlockPlan {
+    pub block: usize,
+    /// First pair index of each block's rows (nblocks + 1 entries).
+    pub kb: Vec<usize>,
+    /// (row i, pair k) of pairs whose partner lies in a later block, by block.
+    pub remote: Vec<(u32, u32)>,
+    pub remote_start: Vec<usize>,
+    /// (particle offset in its block, index into `remote`) of the same pairs
+    /// seen from the partner's side, by block, then particle, then pair index.
+    pub incoming: Vec<(u32, u32)>,
+    pub incoming_start: Vec<usize>,
+}
+
+impl BlockPlan {
+    fn new(nl: &VerletList, n: usize, block: usize) -> Self {
+        let nblocks = n.div_ceil(block).max(1);
+        let kb: Vec<usize> = (0..=nblocks)
+            .map(|b| nl.start[(b * block).min(n)] as usize)
+            .collect();
+        let mut remote = vec![];
+        let mut remote_start = vec![0];
+        let mut inc: Vec<(u32, u32, u32)> = vec![];
+        for b in 0..nblocks {
+            let i1 = ((b + 1) * block).min(n);
+            for i in b * block..i1 {
+                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    let j = nl.j[k] as usize;
+                    if j >= i1 {
+                        inc.push((j as u32, k as u32, remote.len() as u32));
+                        remote.push((i as u32, k as u32));
+                    }
+                }
+            }
+            remote_start.push(remote.len());
+        }
+        inc.sort_unstable();
+        let mut incoming = Vec::with_capacity(inc.len());
+        let mut incoming_start = vec![0];
+        let mut q = 0;
+        for b in 0..nblocks {
+            let end = ((b + 1) * block).min(n) as u32;
+            while q < inc.len() && inc[q].0 < end {
+                incoming.push((inc[q].0 - (b * block) as u32, inc[q].2));
+                q += 1;
+            }
+            incoming_start.push(incoming.len());
+        }
+        BlockPlan {
+            block,
+            kb,
+            remote,
+            remote_start,
+            incoming,
+            incoming_start,
+        }
+    }
+}
+
+impl<D: Dim> World<D> {
+    /// The pair kernel for pair (i, j) with its spring `hist` and `flags`.
+    /// Returns the force on i, n × F_t and the two lever arms, or `None` when apart.
+    #[inline(always)]
+    fn pair_kernel<const HERTZ: bool>(
+        &self,
+        i: usize,
+        j: usize,
+        hist: &mut D::V,
+        flags: &mut u8,
+        bad: &mut Option<(usize, f64)>,
+    ) -> Option<(D::V, D::A, f64, f64)> {
+        // SAFETY: i and j come from the Verlet list, which only holds indices
+        // below len(); every per-particle array has len() entries.
+        debug_assert!(i < self.len() && j < self.len());
+        let (xi, xj, ri, rj) = unsafe {
+            (
+                *self.x.get_unchecked(i),
+                *self.x.get_unchecked(j),
+                *self.r.get_unchecked(i),
+                *self.r.get_unchecked(j),
+            )
+        };
+        let d = xi - xj;
+        let rs = ri + rj;
+        let d2 = d.norm2();
+        if d2 >= rs * rs {
+            if *flags != 0 {
+                *flags = 0;
+                *hist = D::V::zero();
+            }
+            return None;
+        }
+        let dist = d2.sqrt();
+        let nrm = d * (1.0 / dist);
+        let delta = rs - dist;
+        let rmin = ri.min(rj);
+        if delta > self.cfg.max_overlap_fraction * rmin && bad.is_none() {
+            *bad = Some((i, delta / rmin));
+        }
+        let ai = ri - 0.5 * delta;
+        let aj = rj - 0.5 * delta;
+        // SAFETY: as above.
+        let (vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
+            (
+                *self.v.get_unchecked(i),
+                *self.v.get_unchecked(j),
+                *self.w.get_unchecked(i),
+                *self.w.get_unchecked(j),
+                *self.inv_m.get_unchecked(i),
+                *self.inv_m.get_unchecked(j),
+                *self.species.get_unchecked(i) as usize,
+                *self.species.get_unchecked(j) as usize,
+            )
+        };
+        let vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
+        let p = self.table.get(si, sj);
+        let input = ContactInput::<D> {
+            n: nrm,
+            delta,
+            vc,
+            mstar: 1.0 / (mi + mj),
+            rstar: if HERTZ { ri * rj / rs } else { 0.0 },
+        };
+        let out =
+            contact_force::<D, HERTZ>(p, self.cfg.contact.limit_force, self.cfg.dt, &input, hist);
+        *flags = 1 | ((out.sliding as u8) << 1);
+        Some((out.force, D::cross_vv(nrm, out.ft), ai, aj))
+    }
+
+    /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose force
+    /// and torque slices are `fb`, `tb`: local pairs are evaluated and
+    /// accumulated on both sides; block-crossing ones (partner ≥ `i1`) are read
+    /// back from `remote` (this block's pass-A results, in pair order).
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn rows_local<const HERTZ: bool>(
+        &self,
+        i0: usize,
+        i1: usize,
+        kbase: usize,
+        hist: &mut [D::V],
+        flags: &mut [u8],
+        remote: &[PairForce<D>],
+        rec: Option<&mut [D::V]>,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        bad: &mut Option<(usize, f64)>,
+    ) {
+        let nl = &self.nl;
+        let k_end = nl.start[i1] as usize;
+        assert!(
+            k_end - kbase <= hist.len()
+                && k_end - kbase <= flags.len()
+                && i1 - i0 <= fb.len()
+                && i1 - i0 <= tb.len()
+        );
+        let mut rcur = 0usize;
+        let mut rec = rec;
+        for i in i0..i1 {
+            let mut fo = D::V::zero();
+            let mut to = D::A::zero();
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let o = k - kbase;
+                // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
+                // the list invariant, and j − i0 < i1 − i0 ≤ fb.len() for local pairs.
+                unsafe {
+                    let j = *nl.j.get_unchecked(k) as usize;
+                    if j >= i1 {
+                        let pf = &remote[rcur];
+                        rcur += 1;
+                        if pf.touching {
+                            fo += pf.force;
+                            to += pf.tq_i;
+                        }
+                        continue;
+                    }
+                    if let Some((force, c, ai, aj)) = self.pair_kernel::<HERTZ>(
+                        i,
+                        j,
+                        hist.get_unchecked_mut(o),
+                        flags.get_unchecked_mut(o),
+                        bad,
+                    ) {
+                        if let Some(r) = rec.as_deref_mut() {
+                            r[o] = force;
+                        }
+                        fo += force;
+                        to += c * (-ai);
+                        *fb.get_unchecked_mut(j - i0) -= force;
+                        *tb.get_unchecked_mut(j - i0) += c * (-aj);
+                    }
+                }
+            }
+            fb[i - i0] += fo;
+            tb[i - i0] += to;
+        }
+    }
+
+    /// Pair forces into `f` and `t`, in parallel over blocks of consecutive
+    /// (spatially sorted) particles. How the module's invariant (the serial
+    /// order) is kept:
+    ///
+    /// - the serial loop adds to particle p first every pair where p is `j`,
+    ///   by increasing pair index, then (summed on its own) its own row;
+    /// - pairs whose `j` lies in a later block ("remote") are evaluated first
+    ///   (pass A) and stored; pass A' subtracts them, in pair order, from the
+    ///   particles of the block they point into (they all precede that block's
+    ///   own rows, so they come first in the serial order too);
+    /// - pass B runs the serial loop inside each block, evaluating the local
+    ///   pairs and reading back the stored remote ones for the row sums.
+    ///
+    /// Every pass mutates only its own block's slices, so no locks, atomics or
+    /// shared mutable state are needed. One thread means one block.
+    pub(super) fn pair_forces<const HERTZ: bool>(
+        &mut self,
+    ) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
+        let n = self.len();
+        // The block partition does not change the result (see above), so it
+        // may follow the thread count: few large blocks keep remote pairs rare.
+        let threads = rayon::current_num_threads();
+        let block = if threads == 1 {
+            n.max(1)
+        } else {
+            n.div_ceil(2 * threads).max(MIN_BLOCK)
+        };
+        if self.plan.block != block || self.plan.kb.is_empty() {
+            self.plan = BlockPlan::new(&self.nl, n, block);
+            self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
+        }
+        let record = self.record;
+        let mut hist = std::mem::take(&mut self.hist);
+        let mut flags = std::mem::take(&mut self.pflags);
+        let mut remote_force = std::mem::take(&mut self.remote_force);
+        let mut rec_force = std::mem::take(&mut self.rec_force);
+        let mut f = std::mem::take(&mut self.f);
+        let mut t = std::mem::take(&mut self.t);
+        let mut wall_slots = std::mem::take(&mut self.wall_slots);
+        let mut wall_touch = std::mem::take(&mut self.wall_touch);
+        let this = &*self;
+        let plan = &this.plan;
+        let kb = &plan.kb;
+        fn split_blocks<'a, T>(mut rest: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+            let mut out = Vec::with_capacity(bounds.len());
+            for w in bounds.windows(2) {
+                let (a, b) = rest.split_at_mut(w[1] - w[0]);
+                out.push(a);
+                rest = b;
+            }
+            out
+        }
+        // pass A: remote pairs
+        let bad_a = if plan.remote.is_empty() {
+            None
+        } else {
+            split_blocks(&mut hist, kb)
+                .into_par_iter()
+                .zip(split_blocks(&mut flags, kb))
+                .zip(split_blocks(&mut remote_force, &plan.remote_start))
+                .enumerate()
+                .map(|(b, ((hb, flb), rf))| {
+                    let mut bad = None;
+                    for (slot, &(i, k)) in rf
+                        .iter_mut()
+                        .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
+                    {
+                        let o = k as usize - kb[b];
+                        let j = this.nl.j[k as usize] as usize;
+                        *slot = match this.pair_kernel::<HERTZ>(
+                            i as usize,
+                            j,
+                            &mut hb[o],
+                            &mut flb[o],
+                            &mut bad,
+                        ) {
+                            Some((force, c, ai, aj)) => PairForce {
+                                force,
+                                tq_i: c * (-ai),
+                                tq_j: c * (-aj),
+                                touching: true,
+                            },
+                            None => PairForce::default(),
+                        };
+                    }
+                    bad
+                })
+                .reduce(|| None, |a, b| a.or(b))
+        };
+        // pass B (one parallel region per step for the rest): per block, the
+        // incoming remote pairs (by particle, then pair index), the serial loop
+        // over local pairs, then the block's wall contacts
+        let nw = this.walls.len();
+        let wb: Vec<usize> = (0..kb.len()).map(|b| (b * block).min(n) * nw).collect();
+        let rf_r = &remote_force;
+        let recs: Vec<Option<&mut [D::V]>> = if record {
+            split_blocks(&mut rec_force, kb)
+                .into_iter()
+                .map(Some)
+                .collect()
+        } else {
+            (0..kb.len() - 1).map(|_| None).collect()
+        };
+        let (bad_b, bad_w) = split_blocks(&mut hist, kb)
+            .into_par_iter()
+            .zip(split_blocks(&mut flags, kb))
+            .zip(recs)
+            .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
+            .zip(
+                split_blocks(&mut wall_slots, &wb)
+                    .into_par_iter()
+                    .zip(split_blocks(&mut wall_touch, &wb)),
+            )
+            .enumerate()
+            .map(|(b, ((((hb, flb), rec), (fb, tb)), (wsb, wtb)))| {
+                let mut bad = None;
+                let mut badw = None;
+                let (i0, i1) = (b * block, ((b + 1) * block).min(n));
+                fb.iter_mut().for_each(|v| *v = D::V::zero());
+                tb.iter_mut().for_each(|v| *v = D::A::zero());
+                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
+                {
+                    let pf = &rf_r[ri as usize];
+                    if pf.touching {
+                        fb[po as usize] -= pf.force;
+                        tb[po as usize] += pf.tq_j;
+                    }
+                }
+                let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
+                this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, &mut bad);
+                if nw > 0 {
+                    this.walls_range::<HERTZ>(i0, fb, tb, wsb, wtb, &mut badw);
+                }
+                (bad, badw)
+            })
+            .reduce(|| (None, None), |a, b| (a.0.or(b.0), a.1.or(b.1)));
+        if record {
+            // block-crossing pairs: their forces are in remote_force
+            for (r, &(_, k)) in plan.remote.iter().enumerate() {
+                rec_force[k as usize] = remote_force[r].force;
+            }
+        }
+        self.hist = hist;
+        self.pflags = flags;
+        self.remote_force = remote_force;
+        self.rec_force = rec_force;
+        self.rec_valid = record;
+        self.f = f;
+        self.t = t;
+        self.wall_slots = wall_slots;
+        self.wall_touch = wall_touch;
+        (bad_a.or(bad_b), bad_w)
+    }
+}

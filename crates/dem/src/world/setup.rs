@@ -1,0 +1,208 @@
+//! Building a world (particles, walls, settings) and reading its plain state.
+
+use super::{BlockPlan, ParticleInit, WallSlot, World, WorldConfig};
+use crate::contact::{Material, PairTable};
+use crate::math::{Dim, Vector};
+use crate::neighbor::{CHUNK, CellGrid, VerletList};
+use crate::wall::Wall;
+use rayon::prelude::*;
+
+impl<D: Dim> World<D> {
+    /// An empty world. `materials[s]` is the material of species `s`; the pair
+    /// table must cover every species used by particles and walls.
+    pub fn new(cfg: WorldConfig<D>, table: PairTable, materials: Vec<Material>) -> Self {
+        World {
+            id: vec![],
+            x: vec![],
+            v: vec![],
+            w: vec![],
+            f: vec![],
+            t: vec![],
+            r: vec![],
+            inv_m: vec![],
+            inv_i: vec![],
+            species: vec![],
+            tag: vec![],
+            x_ref: vec![],
+            hist: vec![],
+            pflags: vec![],
+            remote_force: vec![],
+            rec_force: vec![],
+            record: true,
+            rec_valid: false,
+            kick_pending: false,
+            plan: BlockPlan::default(),
+            wall_slots: vec![],
+            wall_touch: vec![],
+            wall_cand: vec![],
+            nl: VerletList::default(),
+            walls: vec![],
+            wall_species: vec![],
+            table,
+            materials,
+            skin: cfg.skin.unwrap_or(0.0),
+            cfg,
+            time: 0.0,
+            step: 0,
+            rebuilds: 0,
+            need_rebuild: true,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn dt(&self) -> f64 {
+        self.cfg.dt
+    }
+    /// Velocity of storage index `k` at the current time.
+    #[inline]
+    pub(super) fn vel(&self, k: usize) -> D::V {
+        if self.kick_pending {
+            self.v[k] + (self.f[k] * self.inv_m[k] + self.cfg.gravity) * (0.5 * self.cfg.dt)
+        } else {
+            self.v[k]
+        }
+    }
+
+    /// Angular velocity of storage index `k` at the current time.
+    #[inline]
+    pub(super) fn spin(&self, k: usize) -> D::A {
+        if self.kick_pending {
+            self.w[k] + self.t[k] * (self.inv_i[k] * (0.5 * self.cfg.dt))
+        } else {
+            self.w[k]
+        }
+    }
+
+    /// Apply a pending half kick (before anything changes dt, forces or particles).
+    pub(super) fn flush_kick(&mut self) {
+        if !self.kick_pending {
+            return;
+        }
+        let half = 0.5 * self.cfg.dt;
+        let g = self.cfg.gravity;
+        let (v, w, f, t, inv_m, inv_i) = (
+            &mut self.v,
+            &mut self.w,
+            &self.f,
+            &self.t,
+            &self.inv_m,
+            &self.inv_i,
+        );
+        v.par_chunks_mut(CHUNK)
+            .zip(w.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (vc, wc))| {
+                for o in 0..vc.len() {
+                    let k = c * CHUNK + o;
+                    vc[o] += (f[k] * inv_m[k] + g) * half;
+                    wc[o] += t[k] * (inv_i[k] * half);
+                }
+            });
+        self.kick_pending = false;
+    }
+
+    pub fn set_dt(&mut self, dt: f64) {
+        self.flush_kick();
+        self.cfg.dt = dt;
+    }
+    /// Verlet-list pairs (touching or not) and the fraction of them that cross
+    /// blocks of the parallel pair pass (diagnostics of the spatial sort).
+    pub fn list_stats(&self) -> (usize, f64) {
+        let np = self.nl.pairs();
+        (np, self.plan.remote.len() as f64 / np.max(1) as f64)
+    }
+
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+    pub fn walls(&self) -> &[Box<dyn Wall<D>>] {
+        &self.walls
+    }
+    pub fn wall_mut(&mut self, k: usize) -> &mut dyn Wall<D> {
+        self.walls[k].as_mut()
+    }
+    pub fn radii(&self) -> &[f64] {
+        &self.r
+    }
+
+    pub fn add_particle(&mut self, p: ParticleInit<D>) {
+        self.flush_kick();
+        let mat = self.materials[p.species as usize];
+        let m = self.cfg.mass_model.mass(mat.density, p.radius);
+        let inertia = self.cfg.mass_model.inertia(m, p.radius);
+        self.id.push(p.id);
+        self.x.push(p.position);
+        self.v.push(p.velocity);
+        self.w.push(p.omega);
+        self.f.push(D::V::zero());
+        self.t.push(D::A::zero());
+        self.r.push(p.radius);
+        self.inv_m.push(1.0 / m);
+        self.inv_i.push(1.0 / inertia);
+        self.species.push(p.species);
+        self.tag.push(p.tag);
+        self.x_ref.push(p.position);
+        self.need_rebuild = true;
+        self.resize_wall_slots();
+    }
+
+    /// Add a wall made of `species` (its row in the pair table).
+    pub fn add_wall(&mut self, wall: Box<dyn Wall<D>>, species: u32) {
+        self.flush_kick();
+        self.walls.push(wall);
+        self.wall_species.push(species);
+        self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
+        self.wall_touch = vec![0; self.len() * self.walls.len()];
+    }
+
+    fn resize_wall_slots(&mut self) {
+        self.wall_slots
+            .resize(self.len() * self.walls.len(), WallSlot::default());
+        self.wall_touch.resize(self.len() * self.walls.len(), 0);
+    }
+
+    pub fn mass(&self, k: usize) -> f64 {
+        1.0 / self.inv_m[k]
+    }
+
+    /// Set a tag on every particle (e.g. colouring at n = 0); `f(id, position)`.
+    pub fn retag(&mut self, f: impl Fn(u64, [f64; 3]) -> u32) {
+        for k in 0..self.len() {
+            self.tag[k] = f(self.id[k], self.x[k].to3());
+        }
+    }
+
+    /// Pairs of explicit particles that overlap (ids), for input validation.
+    pub fn overlapping_pairs(&self) -> Vec<(u64, u64, f64)> {
+        let grid = CellGrid::build::<D>(&self.x, 2.0 * self.r_max());
+        let nl = VerletList::build::<D>(&self.x, &self.r, 0.0, &grid);
+        let mut out = vec![];
+        for i in 0..self.len() {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.j[k] as usize;
+                let d = (self.x[i] - self.x[j]).norm();
+                let delta = self.r[i] + self.r[j] - d;
+                if delta > 0.0 {
+                    let (a, b) = (self.id[i].min(self.id[j]), self.id[i].max(self.id[j]));
+                    out.push((a, b, delta));
+                }
+            }
+        }
+        out.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        out
+    }
+}
