@@ -305,7 +305,6 @@ pub fn settle<D: Dim>(world: &mut World<D>, s: &Settle) -> Result<(f64, bool), D
     let t0 = world.time();
     loop {
         for _ in 0..s.check_every {
-            world.advance_walls();
             world.step()?;
         }
         let n = world.len().max(1) as f64;

@@ -50,7 +50,6 @@ pub fn run<D: Dim>(
         // pair forces are only stored for the evaluations a snapshot reads
         world.set_record_contacts(ce.is_some_and(|e| s % e == 0));
         if s > 0 {
-            world.advance_walls();
             world.step()?;
         } else {
             world.prepare()?;

@@ -6,13 +6,15 @@
 //! the state hash) is ordered by id.
 //!
 //! One step (velocity Verlet, as LAMMPS/LIGGGHTS `nve/sphere`):
+//! 0. walls advance (`Wall::advance`: moving geometry; analytic walls do not move);
 //! 1. half kick + drift: `v += (F/m + g) dt/2`, `ω += T/I dt/2`, `x += v dt`;
 //! 2. rebuild the Verlet list if some particle moved more than skin/2
 //!    (tangential histories are carried across);
 //! 3. pair kernel over the half list (parallel over fixed chunks of rows), each
 //!    pair's force and torques written to its own slot;
 //! 4. gather per particle in a fixed order (own row, then reverse index), wall
-//!    contacts, second half kick.
+//!    contacts, second half kick; every particle that touched something gets
+//!    its "touched since last cleared" flag set ([`World::take_touched`]).
 //!
 //! No step depends on the thread count or on hash-map order, so results are
 //! bitwise identical for 1, 2, … threads (tested).
@@ -123,6 +125,10 @@ pub struct World<D: Dim> {
     pub(crate) inv_i: Vec<f64>,
     pub(crate) species: Vec<u32>,
     pub(crate) tag: Vec<u32>,
+    /// 1 where the particle touched another particle or a wall (overlap > 0)
+    /// at some force evaluation since the flags were last cleared: set by the
+    /// pair pass, read and cleared by observers (see [`World::take_touched`]).
+    pub(crate) touched: Vec<u8>,
     pub(crate) x_ref: Vec<D::V>,
     /// Tangential spring of each Verlet-list pair.
     pub(crate) hist: Vec<D::V>,

@@ -37,6 +37,7 @@ impl<D: Dim> World<D> {
         take(&mut self.inv_i, sel);
         take(&mut self.species, sel);
         take(&mut self.tag, sel);
+        take(&mut self.touched, sel);
         take(&mut self.x_ref, sel);
         let nw = self.walls.len();
         if nw > 0 {

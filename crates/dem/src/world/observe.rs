@@ -83,6 +83,29 @@ impl<D: Dim> World<D> {
         self.by_id().into_iter().map(|k| c[k]).collect()
     }
 
+    /// Per particle, in id order: did it touch another particle or a wall
+    /// (overlap > 0) at some force evaluation since the flags were last
+    /// cleared? Sees contacts that begin and end between two samples, which
+    /// [`World::contact_counts`] (the last evaluation only) misses.
+    pub fn touched(&self) -> Vec<bool> {
+        self.by_id()
+            .into_iter()
+            .map(|k| self.touched[k] != 0)
+            .collect()
+    }
+
+    /// Clear every particle's touched flag.
+    pub fn clear_touched(&mut self) {
+        self.touched.fill(0);
+    }
+
+    /// [`World::touched`], then [`World::clear_touched`].
+    pub fn take_touched(&mut self) -> Vec<bool> {
+        let t = self.touched();
+        self.clear_touched();
+        t
+    }
+
     /// Touching particle pairs at the last evaluation.
     pub fn touching_pairs(&self) -> usize {
         self.pflags.iter().filter(|&&f| f & 1 != 0).count()
@@ -93,6 +116,11 @@ impl<D: Dim> World<D> {
     /// between snapshots, which saves memory traffic in the pair pass).
     pub fn set_record_contacts(&mut self, on: bool) {
         self.record = on;
+    }
+
+    /// The [`World::set_record_contacts`] setting.
+    pub fn records_contacts(&self) -> bool {
+        self.record
     }
 
     /// Storage indices sorted by id.

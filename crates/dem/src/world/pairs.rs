@@ -175,6 +175,7 @@ impl<D: Dim> World<D> {
         rec: Option<&mut [D::V]>,
         fb: &mut [D::V],
         tb: &mut [D::A],
+        tch: &mut [u8],
         bad: &mut Option<(usize, f64)>,
     ) {
         let nl = &self.nl;
@@ -184,16 +185,19 @@ impl<D: Dim> World<D> {
                 && k_end - kbase <= flags.len()
                 && i1 - i0 <= fb.len()
                 && i1 - i0 <= tb.len()
+                && i1 - i0 <= tch.len()
         );
         let mut rcur = 0usize;
         let mut rec = rec;
         for i in i0..i1 {
             let mut fo = D::V::zero();
             let mut to = D::A::zero();
+            let mut hit = false;
             for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                 let o = k - kbase;
                 // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
-                // the list invariant, and j − i0 < i1 − i0 ≤ fb.len() for local pairs.
+                // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
+                // tch.len() for local pairs.
                 unsafe {
                     let j = *nl.j.get_unchecked(k) as usize;
                     if j >= i1 {
@@ -202,6 +206,7 @@ impl<D: Dim> World<D> {
                         if pf.touching {
                             fo += pf.force;
                             to += pf.tq_i;
+                            hit = true;
                         }
                         continue;
                     }
@@ -219,11 +224,16 @@ impl<D: Dim> World<D> {
                         to += c * (-ai);
                         *fb.get_unchecked_mut(j - i0) -= force;
                         *tb.get_unchecked_mut(j - i0) += c * (-aj);
+                        *tch.get_unchecked_mut(j - i0) = 1;
+                        hit = true;
                     }
                 }
             }
             fb[i - i0] += fo;
             tb[i - i0] += to;
+            if hit {
+                tch[i - i0] = 1;
+            }
         }
     }
 
@@ -265,6 +275,7 @@ impl<D: Dim> World<D> {
         let mut rec_force = std::mem::take(&mut self.rec_force);
         let mut f = std::mem::take(&mut self.f);
         let mut t = std::mem::take(&mut self.t);
+        let mut touched = std::mem::take(&mut self.touched);
         let mut wall_slots = std::mem::take(&mut self.wall_slots);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let this = &*self;
@@ -334,14 +345,18 @@ impl<D: Dim> World<D> {
             .into_par_iter()
             .zip(split_blocks(&mut flags, kb))
             .zip(recs)
-            .zip(f.par_chunks_mut(block).zip(t.par_chunks_mut(block)))
+            .zip(
+                f.par_chunks_mut(block)
+                    .zip(t.par_chunks_mut(block))
+                    .zip(touched.par_chunks_mut(block)),
+            )
             .zip(
                 split_blocks(&mut wall_slots, &wb)
                     .into_par_iter()
                     .zip(split_blocks(&mut wall_touch, &wb)),
             )
             .enumerate()
-            .map(|(b, ((((hb, flb), rec), (fb, tb)), (wsb, wtb)))| {
+            .map(|(b, ((((hb, flb), rec), ((fb, tb), tch)), (wsb, wtb)))| {
                 let mut bad = None;
                 let mut badw = None;
                 let (i0, i1) = (b * block, ((b + 1) * block).min(n));
@@ -353,12 +368,13 @@ impl<D: Dim> World<D> {
                     if pf.touching {
                         fb[po as usize] -= pf.force;
                         tb[po as usize] += pf.tq_j;
+                        tch[po as usize] = 1;
                     }
                 }
                 let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
-                this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, &mut bad);
+                this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, tch, &mut bad);
                 if nw > 0 {
-                    this.walls_range::<HERTZ>(i0, fb, tb, wsb, wtb, &mut badw);
+                    this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, wtb, &mut badw);
                 }
                 (bad, badw)
             })
@@ -376,6 +392,7 @@ impl<D: Dim> World<D> {
         self.rec_valid = record;
         self.f = f;
         self.t = t;
+        self.touched = touched;
         self.wall_slots = wall_slots;
         self.wall_touch = wall_touch;
         (bad_a.or(bad_b), bad_w)

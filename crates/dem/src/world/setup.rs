@@ -23,6 +23,7 @@ impl<D: Dim> World<D> {
             inv_i: vec![],
             species: vec![],
             tag: vec![],
+            touched: vec![],
             x_ref: vec![],
             hist: vec![],
             pflags: vec![],
@@ -155,6 +156,7 @@ impl<D: Dim> World<D> {
         self.inv_i.push(1.0 / inertia);
         self.species.push(p.species);
         self.tag.push(p.tag);
+        self.touched.push(0);
         self.x_ref.push(p.position);
         self.need_rebuild = true;
         self.resize_wall_slots();

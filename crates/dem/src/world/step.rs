@@ -20,8 +20,10 @@ impl<D: Dim> World<D> {
         Ok(())
     }
 
-    /// Advance one time step.
+    /// Advance one time step: move the walls ([`crate::Wall::advance`]) from
+    /// the current time, then integrate the particles.
     pub fn step(&mut self) -> Result<(), DemError> {
+        self.advance_walls();
         self.prepare()?;
         let dt = self.cfg.dt;
         let half = 0.5 * dt;

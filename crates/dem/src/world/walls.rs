@@ -60,6 +60,7 @@ impl<D: Dim> World<D> {
         p0: usize,
         fb: &mut [D::V],
         tb: &mut [D::A],
+        tch: &mut [u8],
         wc: &mut [WallSlot<D>],
         tw: &mut [u8],
         bad: &mut Option<(usize, f64)>,
@@ -110,12 +111,15 @@ impl<D: Dim> World<D> {
                 slot.force = out.force;
                 slot.flags = 1 | ((out.sliding as u8) << 1);
                 tw[o * nw + wi] = 1;
+                tch[o] = 1;
             }
         }
     }
 
-    /// Move walls (servo, meshes) — called by drivers between steps.
-    pub fn advance_walls(&mut self) {
+    /// Move every wall for the step from `time` to `time + dt` (servo walls,
+    /// meshes; the analytic walls' `advance` does nothing). Called by
+    /// [`World::step`] first, so that no loop over steps can forget it.
+    pub(super) fn advance_walls(&mut self) {
         let (t, dt) = (self.time, self.cfg.dt);
         for w in &mut self.walls {
             w.advance(t, dt);
