@@ -4,7 +4,8 @@
 //! linear spring–dashpot and Hertz–Mindlin contact laws with tangential
 //! history ([`contact`]); analytic walls behind the [`wall::Wall`] trait;
 //! cell + Verlet neighbour lists ([`neighbor`]); velocity-Verlet integration
-//! and bitwise-deterministic parallel force evaluation ([`world`]); random
+//! and bitwise-deterministic parallel force evaluation ([`world`]); one
+//! driver that runs every simulation and fires observers ([`driver`]); random
 //! packings and settling ([`packing`]). The engine knows nothing about files,
 //! YAML, Parquet or the pipeline: output leaves through [`sink::Sink`].
 
@@ -12,13 +13,13 @@
 pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 
 pub mod contact;
+pub mod driver;
 pub mod error;
 pub mod math;
 pub mod neighbor;
 pub mod packing;
 pub mod reference;
 pub mod rng;
-pub mod run;
 pub mod sink;
 pub mod timestep;
 pub mod wall;

@@ -1,6 +1,7 @@
 //! Initial packings: size distributions, random non-overlapping insertion and
 //! jittered lattices in a region, and settling under gravity.
 
+use crate::driver::Driver;
 use crate::error::DemError;
 use crate::math::Dim;
 use crate::rng::Rng;
@@ -299,22 +300,20 @@ pub struct Settle {
     pub max_time: f64,
 }
 
-/// Run until the settling criterion holds. Returns the simulated time used
-/// and whether the criterion was met (false: `max_time` ran out).
+/// Run until the settling criterion holds (through the driver's stop
+/// condition). Returns the simulated time used and whether the criterion was
+/// met (false: `max_time` ran out).
 pub fn settle<D: Dim>(world: &mut World<D>, s: &Settle) -> Result<(f64, bool), DemError> {
     let t0 = world.time();
-    loop {
-        for _ in 0..s.check_every {
-            world.step()?;
-        }
-        let n = world.len().max(1) as f64;
-        if world.kinetic_energy() < s.ke_per_particle * n && world.max_speed() < s.max_speed {
-            return Ok((world.time() - t0, true));
-        }
-        if world.time() - t0 >= s.max_time {
-            return Ok((world.time() - t0, false));
-        }
-    }
+    let n = world.len().max(1) as f64;
+    let mut met = false;
+    Driver::new()
+        .stop_when(s.check_every, |w| {
+            met = w.kinetic_energy() < s.ke_per_particle * n && w.max_speed() < s.max_speed;
+            met || w.time() - t0 >= s.max_time
+        })
+        .run(world, None)?;
+    Ok((world.time() - t0, met))
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 //! physics.
 
 use crate::contact::{ContactOptions, LawKind, Material, PairParams, PairTable, TangentialDamping};
+use crate::driver::Driver;
 use crate::error::DemError;
 use crate::math::{Dim, Dim3};
 use crate::packing::{Region, SizeDistribution, random_insertion};
@@ -199,14 +200,9 @@ impl ReferenceDrum {
                 tag: 0,
             });
         }
-        w.check_time_step()?;
-        for _ in 0..settle_steps {
-            w.step()?;
-        }
+        Driver::new().run(&mut w, Some(settle_steps))?;
         self.spin(&mut w, self.omega);
-        for _ in 0..spin_steps {
-            w.step()?;
-        }
+        Driver::new().run(&mut w, Some(spin_steps))?;
         if model != DrumModel::Hooke {
             let (table, contact, dt, mats) = self.contact(model);
             w.table = table;

@@ -3,7 +3,7 @@
 use crate::ScenarioError;
 use crate::spec::{DtSpec, Scenario, WallKind};
 use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
-use dem::run::{RunPlan, RunStats};
+use dem::driver::{RunPlan, RunStats};
 use dem::sink::Sink;
 use dem::{
     ContactOptions, Cylinder, Dim, Dim2, Dim3, LawKind, ParticleInit, Plane, SurfaceMotion, Vector,
@@ -60,7 +60,7 @@ impl AnyWorld {
         sink: &mut dyn Sink,
         progress: &mut dyn FnMut(f64),
     ) -> Result<RunStats, dem::DemError> {
-        each!(self, w => dem::run::run(w, plan, sink, progress))
+        each!(self, w => dem::driver::run(w, plan, sink, progress))
     }
 }
 
