@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Subcommand, ValueEnum};
+use dem::driver::Driver;
 use dem::reference::{DrumModel, ReferenceDrum};
 use std::time::Instant;
 
@@ -109,16 +110,17 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                         w
                     }
                 };
-                for _ in 0..warm_steps {
-                    w.step()?;
-                }
+                Driver::new().run(&mut w, Some(warm_steps))?;
                 let prep = t0.elapsed().as_secs_f64();
                 let rebuilds0 = w.rebuilds();
                 w.set_record_contacts(false);
+                // The timed steps run through the driver too, not a tight loop of
+                // World::step: with no observers its overhead is a few branches
+                // per step next to a step of 16,000 particles, and the rate
+                // measured with the driver equals the former loop's within the
+                // run-to-run noise, so a second step loop would buy nothing.
                 let t1 = Instant::now();
-                for _ in 0..steps {
-                    w.step()?;
-                }
+                Driver::new().run(&mut w, Some(steps))?;
                 let wall = t1.elapsed().as_secs_f64();
                 let rate = (w.len() as f64 * steps as f64) / wall;
                 println!(

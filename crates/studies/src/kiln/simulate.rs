@@ -296,41 +296,112 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     // which surface saltation in a rolling bed (hops of a few r̄) never makes
     let t_cataract = (2.0 * ctx.params.f64("cataract_fall_over_R")? * s.big_r / 9.81).sqrt();
     let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
-    let mut last_contact = vec![w.time(); w.len()];
-    let observe = |w: &World<D>, last: &mut [f64]| {
-        for (k, c) in w.contact_counts().into_iter().enumerate() {
-            if c > 0 {
-                last[k] = w.time();
-            }
-        }
+    let mut recorder = KilnRecorder {
+        flight: FlightDetector {
+            last_contact: vec![w.time(); w.len()],
+        },
+        sample,
+        steps_per_frame,
+        frames,
+        per_rev,
+        t_flight,
+        t_cataract,
+        write: &write,
+        out: &mut out,
+        stats: &mut stats,
+        progress: ctx.progress,
+        error: None,
     };
-    let flying = |w: &World<D>, last: &[f64], t_min: f64| {
-        last.iter().filter(|&&t| w.time() - t >= t_min).count() as f64 / last.len().max(1) as f64
-    };
-    write(&w, &mut out, 0)?;
-    stats.push(&[
-        store::Cell::F64(0.0),
-        store::Cell::F64(flying(&w, &last_contact, t_flight)),
-        store::Cell::F64(flying(&w, &last_contact, t_cataract)),
-    ])?;
-    for f in 1..=frames {
-        for st in 1..=steps_per_frame {
-            w.step().map_err(|e| StageError::Failed(e.to_string()))?;
-            if st % sample == 0 || st == steps_per_frame {
-                observe(&w, &mut last_contact);
-            }
-        }
-        write(&w, &mut out, f)?;
-        stats.push(&[
-            store::Cell::F64(f as f64 / per_rev as f64),
-            store::Cell::F64(flying(&w, &last_contact, t_flight)),
-            store::Cell::F64(flying(&w, &last_contact, t_cataract)),
-        ])?;
-        (ctx.progress)(f as f64 / frames as f64);
+    // frame f is written after step f·steps_per_frame (frame 0 before the first step)
+    let ran = dem::driver::Driver::new()
+        .observe(&mut recorder)
+        .run(&mut w, Some(frames * steps_per_frame));
+    if let Some(e) = recorder.error.take() {
+        return Err(e);
     }
+    ran.map_err(|e| StageError::Failed(e.to_string()))?;
     out.finish()?;
     stats.finish()?;
-    Ok(())
+    return Ok(());
+
+    /// The flight detector: when each particle (id order) was last seen in
+    /// contact, from samples of `contact_counts()` (the contacts of the last
+    /// force evaluation at the sample).
+    struct FlightDetector {
+        last_contact: Vec<f64>,
+    }
+
+    impl FlightDetector {
+        fn sample<D: Dim>(&mut self, w: &World<D>) {
+            for (k, c) in w.contact_counts().into_iter().enumerate() {
+                if c > 0 {
+                    self.last_contact[k] = w.time();
+                }
+            }
+        }
+        /// Fraction of particles without a contact for at least `t_min`.
+        fn flying<D: Dim>(&self, w: &World<D>, t_min: f64) -> f64 {
+            let last = &self.last_contact;
+            last.iter().filter(|&&t| w.time() - t >= t_min).count() as f64
+                / last.len().max(1) as f64
+        }
+    }
+
+    /// The kiln's observer: samples the flight detector every `sample` steps
+    /// within each frame and at the end of each frame, then writes the frame
+    /// and its statistics (airborne and cataract fractions).
+    struct KilnRecorder<'a, W> {
+        flight: FlightDetector,
+        sample: u64,
+        steps_per_frame: u64,
+        frames: u64,
+        per_rev: usize,
+        t_flight: f64,
+        t_cataract: f64,
+        write: &'a W,
+        out: &'a mut SimWriter,
+        stats: &'a mut store::TableWriter,
+        progress: &'a (dyn Fn(f64) + Sync),
+        /// The output error that stopped the run, returned as it is.
+        error: Option<StageError>,
+    }
+
+    impl<D: Dim, W> dem::driver::Observer<D> for KilnRecorder<'_, W>
+    where
+        W: Fn(&World<D>, &mut SimWriter, u64) -> Result<(), StageError>,
+    {
+        fn schedule(&self) -> dem::driver::Schedule {
+            dem::driver::Schedule::every(self.sample).restarting_every(self.steps_per_frame)
+        }
+        fn observe(
+            &mut self,
+            at: &mut dem::driver::Sample<'_, D>,
+        ) -> Result<(), dem::sink::SinkError> {
+            let w = at.world();
+            self.flight.sample(w);
+            if at.step() % self.steps_per_frame != 0 {
+                return Ok(());
+            }
+            let f = at.step() / self.steps_per_frame;
+            let written = (self.write)(w, self.out, f).and_then(|()| {
+                self.stats.push(&[
+                    store::Cell::F64(f as f64 / self.per_rev as f64),
+                    store::Cell::F64(self.flight.flying(w, self.t_flight)),
+                    store::Cell::F64(self.flight.flying(w, self.t_cataract)),
+                ])?;
+                Ok(())
+            });
+            if let Err(e) = written {
+                let msg = e.to_string();
+                self.error = Some(e);
+                return Err(msg.into());
+            }
+            if f > 0 {
+                (self.progress)(f as f64 / self.frames as f64);
+            }
+            Ok(())
+        }
+    }
 }
 
 impl Stage for Simulate {
