@@ -1,3 +1,6 @@
+//! The engine's errors: one enum, [`DemError`], for bad setups, refused time
+//! steps, blow-ups and failed output.
+
 use thiserror::Error;
 
 /// Errors of the engine.
