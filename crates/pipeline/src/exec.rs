@@ -445,8 +445,9 @@ fn publish(
     Ok(published)
 }
 
-/// Run task `k` (cached or not) through the one runner and publish it: what
-/// the local executor does per task, and `repro report` for the finale.
+/// Run task `k` through the one runner (or take `cached`, its record when the
+/// store holds one and it is not forced) and publish it: what the local
+/// executor does per task, and `repro report` for the finale.
 /// Returns its outputs, whether it ran, and the files published.
 #[allow(clippy::too_many_arguments)]
 pub fn run_and_publish(
@@ -456,15 +457,13 @@ pub fn run_and_publish(
     inputs: &[Input],
     cache: &Cache,
     root: &Path,
-    force: bool,
+    cached: Option<TaskRecord>,
     opts: &RunTask,
 ) -> Result<(BTreeMap<String, String>, bool, Vec<PathBuf>), PipelineError> {
     let key = parts.key();
-    if !force {
-        if let Some(rec) = cache.record(&key) {
-            let published = publish(plan, k, &rec, cache, root, false)?;
-            return Ok((rec.outputs, false, published));
-        }
+    if let Some(rec) = cached {
+        let published = publish(plan, k, &rec, cache, root, false)?;
+        return Ok((rec.outputs, false, published));
     }
     // the stage reads its inputs from the store (the finale's are files in results/)
     let inputs: Vec<Input> = inputs
@@ -615,8 +614,14 @@ impl Executor for LocalExecutor {
                         drop(g);
                         let parts = KeyParts::of(t, ins);
                         let key = parts.key();
-                        let force = forced(opts, &hit, k);
-                        let cached = !force && cache.record(&key).is_some();
+                        let record = if forced(opts, &hit, k) {
+                            None
+                        } else {
+                            cache.record(&key)
+                        };
+                        let cached = record.is_some();
+                        // kept for a failed republish (its dependants still go on)
+                        let outputs = record.as_ref().map(|r| r.outputs.clone());
                         if !cached {
                             obs.started(&t.id, threads);
                         }
@@ -628,7 +633,7 @@ impl Executor for LocalExecutor {
                             &inputs,
                             cache,
                             root,
-                            force,
+                            record,
                             &RunTask {
                                 threads,
                                 progress: &progress,
@@ -656,7 +661,6 @@ impl Executor for LocalExecutor {
                             Err(e) => {
                                 // a cached task whose publishing failed still has its
                                 // outputs in the store: its dependants go on
-                                let outputs = cached.then(|| cache.record(&key)).flatten();
                                 let e = if cached {
                                     format!("publishing the cached result: {e}")
                                 } else {
@@ -673,7 +677,7 @@ impl Executor for LocalExecutor {
                                     g.summary.finale = Some(Outcome::Failed(e.clone()));
                                 }
                                 obs.finished(&t.id, &Outcome::Failed(e));
-                                settle(&mut g, k, outputs.map(|r| r.outputs));
+                                settle(&mut g, k, outputs);
                             }
                         }
                         cv.notify_all();

@@ -107,6 +107,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
     let (ins, inputs) = pipeline::exec::finale_inputs(&plan.tasks[k], &plan, root);
     let parts = pipeline::KeyParts::of(&plan.tasks[k], ins);
     let commit = pipeline::exec::git_commit(root);
+    let cached = cache.record(&parts.key());
     let (_, ran, _) = pipeline::exec::run_and_publish(
         &plan,
         k,
@@ -114,7 +115,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         &inputs,
         &cache,
         root,
-        false,
+        cached,
         &pipeline::runner::RunTask {
             threads: 1,
             progress: &|_| {},

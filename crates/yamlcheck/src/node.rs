@@ -1,3 +1,4 @@
+//! YAML nodes with source positions (line, column) as parsed by serde-saphyr.
 use serde::de::{self, Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde_saphyr::Spanned;
 use std::fmt;

@@ -1,3 +1,4 @@
+//! The checking reader: typed access to YAML maps that collects every problem with file:line:col, key path and "did you mean".
 use crate::node::{Key, Node, Value};
 use std::fmt;
 

@@ -1,3 +1,4 @@
+//! The kiln's simulate stage: fill, settle and colour the bed, rotate the drum, write frames, per-frame regime indicators and the recorded setup.
 use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
 use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle};
 use dem::{
