@@ -11,36 +11,9 @@ use contract::kiln::{
 use std::collections::BTreeMap;
 use store::Table;
 
-const PAPER: &str = "Finnie et al. 2005";
+mod paper;
 
-/// Paper regimes (Tables 1 and 2, spec A.6) by (dim, J %, Fr label).
-fn paper_regime(dim: u64, j: f64, fr: f64) -> Option<&'static str> {
-    let jp = (j * 100.0).round() as i64;
-    let f = (fr * 100.0).round() as i64;
-    if ![20, 30, 40].contains(&jp) {
-        return None;
-    }
-    Some(match (dim, f) {
-        (_, 25) | (_, 56) => "rolling",
-        (3, 100) => "rolling/cataracting",
-        (3, 156) | (3, 225) => "cataracting",
-        (2, 100) if jp < 40 => "rolling/cataracting",
-        (2, 100) => "cataracting",
-        (2, 156) if jp < 40 => "cataracting",
-        (2, 156) => "cataracting/centrifuging",
-        (2, 225) if jp < 40 => "cataracting",
-        (2, 225) => "centrifuging",
-        _ => return None,
-    })
-}
-
-/// Whether our regime matches the paper's; a mixed paper regime ("a/b") or a
-/// mixed one of ours matches either neighbour (spec A.6).
-pub fn regimes_agree(ours: &str, paper: &str) -> bool {
-    let parts = |s: &str| -> Vec<String> { s.split('/').map(|p| p.trim().to_string()).collect() };
-    let (a, b) = (parts(ours), parts(paper));
-    a.iter().any(|x| b.contains(x))
-}
+use paper::{LITERATURE, PAPER, paper_regime, regimes_agree};
 
 /// One run of the summary table.
 #[derive(Clone, Debug)]
@@ -490,15 +463,6 @@ fn d_figure(runs: &[Run]) -> Block {
         ],
     })
 }
-
-/// Literature exponents of D* ∝ Ω^β (spec A.6).
-const LITERATURE: &[(&str, f64)] = &[
-    ("Finnie et al. 2005 (paper)", 1.0),
-    ("Rao et al. 1991", 1.0),
-    ("Dury & Ristow 1999", 2.0),
-    ("Rutgers 1965", 0.5),
-    ("Sherritt et al. 2003", 0.4),
-];
 
 fn exponent_blocks(results: &Results, runs: &[Run]) -> Vec<Block> {
     let mut out = vec![];
@@ -1063,26 +1027,6 @@ fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn regime_agreement_rules() {
-        assert!(regimes_agree("rolling", "rolling"));
-        assert!(regimes_agree("rolling", "rolling/cataracting"));
-        assert!(regimes_agree("rolling/cataracting", "cataracting"));
-        assert!(regimes_agree("centrifuging", "cataracting/centrifuging"));
-        assert!(!regimes_agree("rolling", "cataracting"));
-        assert!(!regimes_agree("cataracting", "centrifuging"));
-    }
-
-    #[test]
-    fn paper_tables() {
-        assert_eq!(paper_regime(3, 0.3, 0.25), Some("rolling"));
-        assert_eq!(paper_regime(3, 0.2, 1.0), Some("rolling/cataracting"));
-        assert_eq!(paper_regime(2, 0.4, 1.0), Some("cataracting"));
-        assert_eq!(paper_regime(2, 0.4, 2.25), Some("centrifuging"));
-        assert_eq!(paper_regime(2, 0.2, 2.25), Some("cataracting"));
-        assert_eq!(paper_regime(3, 0.3, 0.7), None);
-    }
 
     #[test]
     fn monotonicity_with_inversions() {
