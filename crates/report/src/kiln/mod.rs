@@ -10,8 +10,7 @@ use store::Table;
 
 mod figures;
 mod paper;
-
-use paper::{LITERATURE, PAPER, paper_regime, regimes_agree};
+mod tables;
 
 /// One run of the summary table.
 #[derive(Clone, Debug)]
@@ -145,15 +144,15 @@ pub fn section(input: &SectionInput) -> Section {
     s.blocks.push(figures::profile_figure(results, &runs));
     s.blocks.push(figures::d_figure(&runs));
     s.blocks.push(figures::exponent_figure(&runs));
-    s.blocks.extend(exponent_table(results));
+    s.blocks.extend(tables::exponent_table(results));
     s.blocks.push(figures::m_figure(results, &runs));
     for dim in [3, 2] {
         s.blocks.push(figures::s_figure(&runs, dim));
     }
     for dim in [3, 2] {
-        s.blocks.push(Block::Table(regime_table(&runs, dim)));
+        s.blocks.push(Block::Table(tables::regime_table(&runs, dim)));
     }
-    s.blocks.push(Block::Table(fit_table(&runs)));
+    s.blocks.push(Block::Table(tables::fit_table(&runs)));
     let (checks, notes) = trend_checks(results, &runs);
     s.blocks.push(Block::Table(checks));
     s.blocks.extend(notes.into_iter().map(Block::Text));
@@ -186,159 +185,6 @@ fn group<'a>(runs: &'a [Run], dim: u64) -> BTreeMap<i64, Vec<&'a Run>> {
     m
 }
 
-/// The D* exponent table: our β per filling degree, then the literature.
-pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
-    let mut out = vec![];
-    let mut rows = vec![];
-    match results.table(exponent::TABLE.file) {
-        Ok(t) => {
-            let (dim, j, pts, beta, err) = (
-                col(&t, summary::DIM.name),
-                col(&t, summary::J.name),
-                col(&t, exponent::POINTS.name),
-                col(&t, exponent::BETA.name),
-                col(&t, exponent::BETA_STDERR.name),
-            );
-            for k in 0..t.rows() {
-                rows.push(vec![
-                    format!(
-                        "ours, {} J {:.0} % ({} Fr values)",
-                        dim_name(dim[k] as u64),
-                        j[k] * 100.0,
-                        pts[k]
-                    ),
-                    plus_minus(beta[k], err[k]),
-                    if (beta[k] - 1.0).abs() <= 0.3 {
-                        "within 1.0 ± 0.3 ✔".into()
-                    } else {
-                        "outside 1.0 ± 0.3 ✘".into()
-                    },
-                ]);
-            }
-        }
-        Err(r) => out.push(missing("D* exponent table (ours)", r)),
-    }
-    for (name, beta) in LITERATURE {
-        rows.push(vec![
-            format!("reference: {name}"),
-            format!("{beta}"),
-            String::new(),
-        ]);
-    }
-    out.push(Block::Table(ReportTable {
-        id: "kiln-dstar-exponent".into(),
-        caption:
-            "Exponent β of D* ∝ Ω^β: ours (least squares on log D* vs log Ω) and the literature"
-                .into(),
-        header: ["source", "β", "check (quick profile: 1.0 ± 0.3)"]
-            .map(String::from)
-            .to_vec(),
-        rows,
-        note: None,
-    }));
-    out
-}
-
-
-/// Tables 1 and 2: regimes, ours beside the paper's, with the agreement count.
-fn regime_table(runs: &[Run], dim: u64) -> ReportTable {
-    let table = if dim == 3 { 1 } else { 2 };
-    let g = group(runs, dim);
-    let mut frs: Vec<f64> = runs.iter().filter(|r| r.dim == dim).map(|r| r.fr).collect();
-    frs.sort_by(f64::total_cmp);
-    frs.dedup();
-    let (mut agree, mut total) = (0, 0);
-    let rows = g
-        .iter()
-        .map(|(j, rs)| {
-            let mut row = vec![format!("{j} %")];
-            for fr in &frs {
-                row.push(match rs.iter().find(|r| r.fr == *fr) {
-                    Some(r) => match paper_regime(dim, r.j, r.fr) {
-                        Some(p) => {
-                            total += 1;
-                            let ok = regimes_agree(&r.regime, p);
-                            agree += ok as usize;
-                            format!("{} / {} {}", r.regime, p, if ok { "✔" } else { "✘" })
-                        }
-                        None => format!("{} / (not in the paper)", r.regime),
-                    },
-                    None => "not run".into(),
-                });
-            }
-            row
-        })
-        .collect();
-    let mut header = vec!["J".to_string()];
-    header.extend(frs.iter().map(|f| format!("Fr = {f:.2}")));
-    ReportTable {
-        id: format!("kiln-regimes-{}", dim_name(dim).to_lowercase()),
-        caption: format!(
-            "{PAPER}, Table {table}: flow regimes, {} — ours / paper",
-            dim_name(dim)
-        ),
-        header,
-        rows,
-        note: Some(format!(
-            "Agreement: {agree} of {total} cells run (a mixed regime matches either neighbour; paper-profile tolerance ≥ 12 of 15). Ours: automatic classifier on the airborne and co-rotating fractions (spec A.5, CHOICE thresholds in the parameters)."
-        )),
-    }
-}
-
-fn fit_table(runs: &[Run]) -> ReportTable {
-    let header = [
-        "dim",
-        "Fr",
-        "J",
-        "N_p",
-        "D/R² (eq. 8, 1/rev)",
-        "D/R² (eq. 7)",
-        "D/r̄²",
-        "D* (m²/s)",
-        "⟨c⟩ R²",
-        "rms(c − eq. 5)",
-        "S (1/rev)",
-        "S of M/M_random",
-        "M fit rms",
-        "airborne (hop ≥ 2r̄)",
-        "in a cataract (flight ≥ R/2)",
-        "co-rotating",
-        "regime",
-    ]
-    .map(String::from)
-    .to_vec();
-    let rows = runs
-        .iter()
-        .map(|r| {
-            vec![
-                dim_name(r.dim).into(),
-                format!("{:.2}", r.fr),
-                format!("{:.0} %", r.j * 100.0),
-                format!("{}", r.get(summary::N_P.name)),
-                plus_minus(r.get(summary::D_OVER_R2.name), r.get(summary::D_OVER_R2_STDERR.name)),
-                sig(r.get(summary::D_OVER_R2_EQ7.name), 3),
-                sig(r.get(summary::D_OVER_SMALL_R2.name), 3),
-                sig(r.get(summary::D_STAR.name), 3),
-                sig(r.get(summary::MEAN_C_FIT_R2.name), 4),
-                sig(r.get(summary::PROFILE_RMS.name), 2),
-                plus_minus(r.get(summary::S.name), r.get(summary::S_STDERR.name)),
-                plus_minus(r.get(summary::S_VS_RANDOM.name), r.get(summary::S_VS_RANDOM_STDERR.name)),
-                sig(r.get(summary::M_FIT_RMS.name), 2),
-                format!("{:.1} %", 100.0 * r.get(summary::AIRBORNE_FRACTION.name)),
-                format!("{:.2} %", 100.0 * r.get(summary::CATARACT_FRACTION.name)),
-                format!("{:.1} %", 100.0 * r.get(summary::COROTATING_FRACTION.name)),
-                r.regime.clone(),
-            ]
-        })
-        .collect();
-    ReportTable {
-        id: "kiln-fits".into(),
-        caption: "Fitted D and S per run, with standard errors and fit diagnostics (D only in 3D: the 2D runs have no axis)".into(),
-        header,
-        rows,
-        note: None,
-    }
-}
 
 /// Is `v` (ordered by x) decreasing, allowing `inversions` rises?
 fn decreasing(v: &[f64], inversions: usize) -> bool {
