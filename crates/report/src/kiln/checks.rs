@@ -1,0 +1,243 @@
+//! The quick profile's trend checks (issue #4) on the kiln results, and for
+//! a check that fails, the paragraph that explains what we found.
+
+use super::{Run, by_task, col, dim_name, group};
+use crate::Results;
+use crate::table::{ReportTable, plus_minus, sig};
+use contract::kiln::{exponent, series, series_all, summary};
+
+/// Is `v` (ordered by x) decreasing, allowing `inversions` rises?
+fn decreasing(v: &[f64], inversions: usize) -> bool {
+    v.windows(2).filter(|w| w[1] >= w[0]).count() <= inversions
+}
+
+/// Range over the runs of `dim` of the mean M_random = M / (M/M_random) over
+/// the second half of each run, as "a–b".
+fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
+    let Ok(t) = results.table(series_all::TABLE.file) else {
+        return "–".into();
+    };
+    let rows = by_task(&t);
+    let (n, m, mr) = (col(&t, series::N.name), col(&t, series::M.name), col(&t, series::M_OVER_M_RANDOM.name));
+    let means: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.dim == dim)
+        .filter_map(|r| {
+            let ks = rows.get(&r.task)?;
+            let half = r.get(summary::REVOLUTIONS.name) / 2.0;
+            let v: Vec<f64> = ks
+                .iter()
+                .filter(|&&k| n[k] >= half && mr[k] > 0.0)
+                .map(|&k| m[k] / mr[k])
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    if means.is_empty() {
+        return "–".into();
+    }
+    let lo = means.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!("{}–{}", sig(lo, 2), sig(hi, 2))
+}
+
+/// "k of n conditions" where S of M/M_random in 2D exceeds S in 3D.
+fn pairs_random(runs: &[Run]) -> String {
+    let pairs: Vec<(f64, f64)> = runs
+        .iter()
+        .filter(|r| r.dim == 3)
+        .filter_map(|r3| {
+            runs.iter()
+                .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
+                .map(|r2| (r2.get(summary::S_VS_RANDOM.name), r3.get(summary::S.name)))
+        })
+        .collect();
+    format!(
+        "{} of {} conditions",
+        pairs.iter().filter(|(a, b)| a > b).count(),
+        pairs.len()
+    )
+}
+
+/// The trends the issue asks the quick profile to show, checked on these
+/// results; a failed check comes with what we found about it.
+pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec<String>) {
+    let mut rows: Vec<Vec<String>> = vec![];
+    let mut notes = vec![];
+    let mut check = |name: &str, found: String, ok: Option<bool>| {
+        rows.push(vec![
+            name.to_string(),
+            found,
+            match ok {
+                Some(true) => "✔".into(),
+                Some(false) => "✘".into(),
+                None => "not enough runs".into(),
+            },
+        ]);
+        ok
+    };
+    // β
+    let beta = results
+        .table(exponent::TABLE.file)
+        .ok()
+        .and_then(|t| {
+            let (d, b, e) = (col(&t, summary::DIM.name), col(&t, exponent::BETA.name), col(&t, exponent::BETA_STDERR.name));
+            (0..t.rows()).find(|&k| d[k] == 3.0).map(|k| (b[k], e[k]))
+        });
+    let ok = check(
+        "D* ∝ Ω^(1.0 ± 0.3)",
+        beta.map_or("–".into(), |(b, e)| format!("β = {}", plus_minus(b, e))),
+        beta.map(|(b, _)| (b - 1.0).abs() <= 0.3),
+    );
+    if ok == Some(false) {
+        let g = group(runs, 3);
+        let d30: Vec<String> = g.get(&30).map_or(vec![], |v| {
+            v.iter()
+                .map(|r| format!("{} at Fr {:.2}", sig(r.get(summary::D_OVER_SMALL_R2.name), 3), r.fr))
+                .collect()
+        });
+        notes.push(format!(
+            "Why β is off 1.0: β = 1 means D independent of Fr. Our D/r̄² at J 30 % is {} (Fig. 7, right), so D grows with Fr somewhere in the range and D* = DΩ/2π rises faster than Ω. These runs have R/r̄ = {} and few drum speeds; the paper's flat D(Fr) is for R/r̄ = 40 with five speeds, which this profile does not run.",
+            d30.join(", "),
+            sig(runs.iter().find(|r| r.dim == 3).map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name)), 3)
+        ));
+    }
+    // ⟨c⟩ linear
+    let r2: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.dim == 3)
+        .map(|r| r.get(summary::MEAN_C_FIT_R2.name))
+        .collect();
+    let min_r2 = r2.iter().copied().fold(f64::INFINITY, f64::min);
+    check(
+        "⟨c⟩(n) linear (R² > 0.98)",
+        format!("smallest R² = {}", sig(min_r2, 4)),
+        (!r2.is_empty()).then_some(min_r2 > 0.98),
+    );
+    let rms: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.dim == 3)
+        .map(|r| r.get(summary::PROFILE_RMS.name))
+        .collect();
+    let max_rms = rms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    check(
+        "profiles c(x, n) fit eq. (5) (rms < 0.05)",
+        format!("largest rms = {}", sig(max_rms, 2)),
+        (!rms.is_empty()).then_some(max_rms < 0.05),
+    );
+    // S decreasing with Fr and J
+    for dim in [3u64, 2] {
+        let at = |fr: f64, j: f64| {
+            runs.iter()
+                .find(|r| r.dim == dim && (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
+                .map(|r| r.get(summary::S.name))
+        };
+        let g = group(runs, dim);
+        let by_fr: Vec<f64> = g
+            .get(&30)
+            .map_or(vec![], |v| v.iter().map(|r| r.get(summary::S.name)).collect());
+        check(
+            &format!("S decreases with Fr ({}, J 30 %)", dim_name(dim)),
+            by_fr
+                .iter()
+                .map(|v| sig(*v, 2))
+                .collect::<Vec<_>>()
+                .join(", "),
+            (by_fr.len() >= 2).then(|| decreasing(&by_fr, 0)),
+        );
+        let by_j: Vec<f64> = [0.2, 0.3, 0.4].iter().filter_map(|&j| at(1.0, j)).collect();
+        check(
+            &format!("S decreases with J ({}, Fr 1)", dim_name(dim)),
+            by_j.iter()
+                .map(|v| sig(*v, 2))
+                .collect::<Vec<_>>()
+                .join(", "),
+            (by_j.len() >= 2).then(|| decreasing(&by_j, 0)),
+        );
+    }
+    // S_2D > S_3D
+    let pairs: Vec<(f64, f64)> = runs
+        .iter()
+        .filter(|r| r.dim == 3)
+        .filter_map(|r3| {
+            runs.iter()
+                .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
+                .map(|r2| (r2.get(summary::S.name), r3.get(summary::S.name)))
+        })
+        .collect();
+    let wins = pairs.iter().filter(|(a, b)| a > b).count();
+    let ok = check(
+        "S_2D > S_3D",
+        format!("{wins} of {} conditions", pairs.len()),
+        (!pairs.is_empty()).then_some(wins * 5 >= pairs.len() * 4),
+    );
+    if ok == Some(false) {
+        let r3 = runs
+            .iter()
+            .find(|r| r.dim == 3)
+            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
+        let r2 = runs
+            .iter()
+            .find(|r| r.dim == 2)
+            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
+        let wins_r = pairs_random(runs);
+        let m_random = |dim: u64| m_random_range(results, runs, dim);
+        notes.push(format!(
+            "Why S_2D < S_3D here: in 2D, M is computed on the spec's 2.5 r̄ grid over a few hundred particles, about 1.5 per occupied cell, so even a random colouring of the same positions gives M well below 1 (M_random over the second half of the runs: {} in 2D against {} in 3D) and the fit of 1 − exp(−S n) returns a small S. With M / M_random instead (dashed in Fig. 10) the 2D S beats the 3D S in {wins_r}. The two are also not the same drum in particle sizes: R/r̄ = {} in 3D against {} in 2D in this profile; we have not run them at equal R/r̄.",
+            m_random(2),
+            m_random(3),
+            sig(r3, 3),
+            sig(r2, 3)
+        ));
+    }
+    // regimes at the ends: strict (a mixed regime is not the pure one)
+    for (fr, want) in [(0.25, "rolling"), (2.25, "cataracting")] {
+        let got: Vec<&Run> = runs.iter().filter(|r| (r.fr - fr).abs() < 1e-9).collect();
+        let ok = check(
+            &format!("{want} at Fr = {fr}"),
+            got.iter()
+                .map(|r| format!("{} J {:.0} %: {}", dim_name(r.dim), r.j * 100.0, r.regime))
+                .collect::<Vec<_>>()
+                .join("; "),
+            (!got.is_empty()).then(|| got.iter().all(|r| r.regime == want)),
+        );
+        if ok == Some(false) {
+            let fk: Vec<String> = got
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{} {:.2} %",
+                        dim_name(r.dim),
+                        100.0 * r.get(summary::CATARACT_FRACTION.name)
+                    )
+                })
+                .collect();
+            notes.push(format!(
+                "Fr = {fr} is not classified as pure {want} everywhere: the fraction of particles in a cataract (no contact for a free fall over R/2, our CHOICE) is {} against the spec's thresholds 0.3 % (rolling below) and 1 % (cataracting above), which were not calibrated on reference runs. A mixed regime still counts as agreeing with either neighbour in Tables 1–2 (spec A.6), not here.",
+                fk.join(", ")
+            ));
+        }
+    }
+    (
+        ReportTable {
+            id: "kiln-checks".into(),
+            caption: "What the quick profile must show (issue #4), checked on these results".into(),
+            header: ["trend", "found", "holds"].map(String::from).to_vec(),
+            rows,
+            note: None,
+        },
+        notes,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn monotonicity_with_inversions() {
+        assert!(decreasing(&[3.0, 2.0, 1.0], 0));
+        assert!(!decreasing(&[3.0, 3.5, 1.0], 0));
+        assert!(decreasing(&[3.0, 3.5, 1.0], 1));
+    }
+}
