@@ -2,7 +2,9 @@
 //! the concentration profiles (Fig. 6), D (Fig. 7), the D* exponent, M
 //! (Fig. 8) and S (Figs. 9–10), ours beside the paper's reference values.
 
-use super::paper::{LITERATURE, PAPER};
+use super::paper::{
+    D_OVER_R2_FR1_J30, D_OVER_SMALL_R2_FR1_J30, LITERATURE, MEAN_C_FALL_BY_N40, PAPER, s_axis_top,
+};
 use super::{Run, by_task, col, dim_name, group, missing};
 use crate::table::{plus_minus, sig};
 use crate::{Arrows, Band, Block, Figure, Mark, Panel, Results, Series};
@@ -135,7 +137,7 @@ pub(super) fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
         .filter(|v| v.is_finite())
         .fold(0.0, f64::max)
         .max(1.0);
-    for (slope, lab) in [(0.025, "0.225"), (0.030, "0.220")] {
+    for (slope, lab) in MEAN_C_FALL_BY_N40 {
         series.push(Series::reference(
             format!("paper Fr 1, J 30 %, R/r_mean 40: 0.25 → {lab} at n = 40"),
             vec![(0.0, 0.25), (n_max, 0.25 - slope / 40.0 * n_max)],
@@ -264,11 +266,7 @@ pub(super) fn d_figure(runs: &[Run]) -> Block {
                 x_label: "Fr = Ω²R/g".into(),
                 y_label: "D/R² (1/rev)".into(),
                 series: a,
-                bands: vec![Band {
-                    label: "paper: D/R² = 1.25–1.5e-3 at Fr 1, J 30 % (R/r_mean 40)".into(),
-                    x: (0.93, 1.07),
-                    y: (1.25e-3, 1.5e-3),
-                }],
+                bands: vec![D_OVER_R2_FR1_J30.band()],
                 ..Default::default()
             },
             Panel {
@@ -276,11 +274,7 @@ pub(super) fn d_figure(runs: &[Run]) -> Block {
                 x_label: "Fr = Ω²R/g".into(),
                 y_label: "D/r_mean² (1/rev)".into(),
                 series: b,
-                bands: vec![Band {
-                    label: "paper: D/r_mean² = 2.0–2.4 at Fr 1, J 30 %".into(),
-                    x: (0.93, 1.07),
-                    y: (2.0, 2.4),
-                }],
+                bands: vec![D_OVER_SMALL_R2_FR1_J30.band()],
                 ..Default::default()
             },
         ],
@@ -416,7 +410,7 @@ pub(super) fn m_figure(results: &Results, runs: &[Run]) -> Block {
 
 /// Figs. 9 and 10: S vs Fr per J.
 pub(super) fn s_figure(runs: &[Run], dim: u64) -> Block {
-    let (fig, top) = if dim == 3 { (9, 0.6) } else { (10, 1.0) };
+    let (fig, top) = (if dim == 3 { 9 } else { 10 }, s_axis_top(dim));
     let g = group(runs, dim);
     if g.is_empty() {
         return missing(

@@ -1,6 +1,8 @@
 //! The paper's reference values and rules (spec §2 A.6): the regimes of
 //! Tables 1–2, when a regime of ours agrees with the paper's, the literature
-//! exponents of D* ∝ Ω^β.
+//! exponents of D* ∝ Ω^β, and the bands and lines the figures draw from it.
+
+use crate::Band;
 
 /// How the report cites the paper.
 pub(super) const PAPER: &str = "Finnie et al. 2005";
@@ -42,6 +44,47 @@ pub(super) const LITERATURE: &[(&str, f64)] = &[
     ("Rutgers 1965", 0.5),
     ("Sherritt et al. 2003", 0.4),
 ];
+
+/// A range of values the paper reports, drawn as a band behind our points.
+pub(super) struct PaperBand {
+    label: &'static str,
+    /// Over this range of the x axis (Fr).
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+impl PaperBand {
+    pub(super) fn band(&self) -> Band {
+        Band {
+            label: self.label.into(),
+            x: self.x,
+            y: self.y,
+        }
+    }
+}
+
+/// Fig. 7, left: D/R² at Fr = 1, J = 30 % (R/r̄ = 40), 1/rev.
+pub(super) const D_OVER_R2_FR1_J30: PaperBand = PaperBand {
+    label: "paper: D/R² = 1.25–1.5e-3 at Fr 1, J 30 % (R/r_mean 40)",
+    x: (0.93, 1.07),
+    y: (1.25e-3, 1.5e-3),
+};
+
+/// Fig. 7, right: the same D as D/r̄², 1/rev.
+pub(super) const D_OVER_SMALL_R2_FR1_J30: PaperBand = PaperBand {
+    label: "paper: D/r_mean² = 2.0–2.4 at Fr 1, J 30 %",
+    x: (0.93, 1.07),
+    y: (2.0, 2.4),
+};
+
+/// Fig. 5 (Fr 1, J 30 %, R/r̄ = 40): how far ⟨c⟩ falls from 0.25 in the
+/// first 40 revolutions, with the value it reaches as the paper prints it.
+pub(super) const MEAN_C_FALL_BY_N40: [(f64, &str); 2] = [(0.025, "0.225"), (0.030, "0.220")];
+
+/// Figs. 9 and 10: the top of the paper's S axis (1/rev); all its S lie in (0, top].
+pub(super) fn s_axis_top(dim: u64) -> f64 {
+    if dim == 3 { 0.6 } else { 1.0 }
+}
 
 #[cfg(test)]
 mod tests {
