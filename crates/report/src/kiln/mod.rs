@@ -1,6 +1,10 @@
 //! Finnie, Kruyt et al. 2005 (rotary kiln): Figs. 4–10, Tables 1–2 and the
 //! D* exponent, from `results/<experiment>/*.parquet` of an experiment of the
 //! `rotary_kiln` study (tables: `contract::kiln`). Reference values: spec §2 A.6.
+//!
+//! One file per concern: `paper` (the paper's values and rules), `figures`,
+//! `tables`, `checks` (the quick profile's trends); here the entry point
+//! [`section`], the runs read from the summary and the helpers they share.
 
 use crate::{Block, Section, SectionInput};
 use contract::kiln::{setup, setup_all, summary};
@@ -39,6 +43,8 @@ fn run_of(task: &str) -> &str {
     task.rsplit_once('/').map_or(task, |(run, _)| run)
 }
 
+/// The runs of the summary, with the Ω simulate recorded (from `setup`), in
+/// report order: 3D first, then by J and Fr.
 fn runs(t: &Table, setup: Option<&Table>) -> Vec<Run> {
     let mut omega_of = BTreeMap::new();
     if let Some(st) = setup {
@@ -89,6 +95,7 @@ fn by_task(t: &Table) -> BTreeMap<String, Vec<usize>> {
     m
 }
 
+/// A numeric column, all NaN when the table lacks it.
 fn col(t: &Table, c: &str) -> Vec<f64> {
     t.f64(c).unwrap_or_else(|| vec![f64::NAN; t.rows()])
 }
@@ -97,7 +104,8 @@ fn dim_name(dim: u64) -> &'static str {
     if dim == 3 { "3D" } else { "2D" }
 }
 
-pub fn section(input: &SectionInput) -> Section {
+/// The kiln section of one experiment (`lib.rs` dispatches the `rotary_kiln` study here).
+pub(crate) fn section(input: &SectionInput) -> Section {
     let results = &input.results;
     let mut s = Section {
         id: input.experiment.to_string(),
@@ -167,6 +175,7 @@ pub fn section(input: &SectionInput) -> Section {
     s
 }
 
+/// A block saying that `what` could not be drawn, and why.
 fn missing(what: &str, reason: String) -> Block {
     Block::Missing {
         what: what.into(),
@@ -174,6 +183,7 @@ fn missing(what: &str, reason: String) -> Block {
     }
 }
 
+/// The runs of `dim` by J (in %), each sorted by Fr.
 fn group<'a>(runs: &'a [Run], dim: u64) -> BTreeMap<i64, Vec<&'a Run>> {
     let mut m: BTreeMap<i64, Vec<&Run>> = BTreeMap::new();
     for r in runs.iter().filter(|r| r.dim == dim) {
