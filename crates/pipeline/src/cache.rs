@@ -150,12 +150,20 @@ pub struct TaskRecord {
     pub raw: Value,
 }
 
+/// Why a stored record cannot be read as one.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct CorruptRecord(pub String);
+
 impl TaskRecord {
-    pub fn parse(text: &str) -> Result<TaskRecord, String> {
-        let raw: Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    pub fn parse(text: &str) -> Result<TaskRecord, CorruptRecord> {
+        let raw: Value = serde_json::from_str(text).map_err(|e| CorruptRecord(e.to_string()))?;
         TaskRecord::from_json(raw)
     }
-    pub fn from_json(raw: Value) -> Result<TaskRecord, String> {
+    pub fn from_json(raw: Value) -> Result<TaskRecord, CorruptRecord> {
+        Self::read(raw).map_err(CorruptRecord)
+    }
+    fn read(raw: Value) -> Result<TaskRecord, String> {
         let s = |k: &str| {
             raw[k]
                 .as_str()

@@ -77,19 +77,24 @@ pub fn finale_inputs(task: &Task, plan: &Plan, root: &Path) -> (BTreeMap<String,
     (keys, inputs)
 }
 
+/// A dependency whose outputs are not known yet (its id).
+#[derive(Debug, thiserror::Error)]
+#[error("upstream {0} is not fresh")]
+pub struct UpstreamNotDone(pub String);
+
 /// Output hashes of a task's dependencies (keyed `task:name`) and the inputs
 /// to hand to the stage, or the first dependency whose outputs are not known.
 fn input_hashes<'a>(
     task: &Task,
     plan: &Plan,
     outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
-) -> Result<(BTreeMap<String, String>, Vec<Input>), String> {
+) -> Result<(BTreeMap<String, String>, Vec<Input>), UpstreamNotDone> {
     let mut keys = BTreeMap::new();
     let mut inputs = vec![];
     for &d in &task.deps {
         let dt = &plan.tasks[d];
         let Some(outs) = outputs(d) else {
-            return Err(dt.id.clone());
+            return Err(UpstreamNotDone(dt.id.clone()));
         };
         if task.stage.scope() == Scope::Finale {
             continue;
@@ -114,7 +119,7 @@ fn key_inputs<'a>(
     k: usize,
     cache: &Cache,
     outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
-) -> Result<(BTreeMap<String, String>, Vec<Input>), String> {
+) -> Result<(BTreeMap<String, String>, Vec<Input>), UpstreamNotDone> {
     let t = &plan.tasks[k];
     let r = input_hashes(t, plan, outputs)?;
     if t.stage.scope() == Scope::Finale {
@@ -136,7 +141,7 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
                 } else {
                     State::Missing
                 };
-                (st, format!("upstream {up} is not fresh"), None, None)
+                (st, up.to_string(), None, None)
             }
             Ok((ins, _)) => {
                 let parts = KeyParts::of(t, ins);
@@ -375,27 +380,30 @@ fn publish(
     }
     let outputs = &record.outputs;
     // wall time of this result and everything upstream, as their records say
-    // (a cached task counts the time it took when it ran)
-    let mut upstream = vec![false; k + 1];
-    upstream[k] = true;
-    let mut pipeline_wall = 0.0;
-    for j in (0..=k).rev() {
-        if !upstream[j] {
-            continue;
+    // (a cached task counts the time it took when it ran); computed only when
+    // a provenance file is written, since it reads every upstream record
+    let pipeline_wall = || {
+        let mut upstream = vec![false; k + 1];
+        upstream[k] = true;
+        let mut wall = 0.0;
+        for j in (0..=k).rev() {
+            if !upstream[j] {
+                continue;
+            }
+            for &d in &plan.tasks[j].deps {
+                upstream[d] = true;
+            }
+            let prov = if j == k {
+                Some(record.provenance.clone())
+            } else {
+                cache.last(&plan.tasks[j].id).map(|r| r.provenance)
+            };
+            wall += prov.and_then(|p| p["wall_seconds"].as_f64()).unwrap_or(0.0);
         }
-        for &d in &plan.tasks[j].deps {
-            upstream[d] = true;
-        }
-        let prov = if j == k {
-            Some(record.provenance.clone())
-        } else {
-            cache.last(&plan.tasks[j].id).map(|r| r.provenance)
-        };
-        pipeline_wall += prov
-            .and_then(|p| p["wall_seconds"].as_f64())
-            .unwrap_or(0.0);
-    }
+        wall
+    };
     let mut published = vec![];
+    let mut wall = None;
     for table in task.stage.published() {
         let name = table.file;
         let Some(h) = outputs.get(name) else {
@@ -404,19 +412,6 @@ fn publish(
         let dir = root.join("results").join(&task.experiment);
         let dest = dir.join(name);
         let pdest = dir.join(format!("{name}.provenance.json"));
-        let prov = json!({
-            "file": name,
-            "task": task.id,
-            "profile": plan.profile,
-            "content_hash": h,
-            "parameters": parts.params,
-            "seed": parts.seed,
-            "code_fingerprint": parts.code,
-            "inputs": parts.inputs,
-            "provenance": record.provenance,
-            "pipeline_wall_seconds": pipeline_wall,
-        });
-        let prov = serde_json::to_string_pretty(&prov).unwrap_or_default();
         // the same bytes from the same task under the same profile: leave both
         // files alone (the timings in the provenance are not compared: they
         // are read back from JSON and need not round-trip exactly)
@@ -433,6 +428,19 @@ fn publish(
         if same {
             continue;
         }
+        let prov = json!({
+            "file": name,
+            "task": task.id,
+            "profile": plan.profile,
+            "content_hash": h,
+            "parameters": parts.params,
+            "seed": parts.seed,
+            "code_fingerprint": parts.code,
+            "inputs": parts.inputs,
+            "provenance": record.provenance,
+            "pipeline_wall_seconds": *wall.get_or_insert_with(pipeline_wall),
+        });
+        let prov = serde_json::to_string_pretty(&prov).unwrap_or_default();
         let src = cache.object_path(h);
         let bytes = std::fs::read(&src).map_err(|source| PipelineError::Io {
             path: src.display().to_string(),
@@ -477,9 +485,9 @@ pub fn run_and_publish(
         })
         .collect();
     let run = run_task(cache, &plan.tasks[k], parts, &inputs, opts)?;
-    let rec = TaskRecord::from_json(run.record).map_err(|message| PipelineError::Object {
+    let rec = TaskRecord::from_json(run.record).map_err(|e| PipelineError::Object {
         hash: key.clone(),
-        message,
+        message: e.to_string(),
     })?;
     let published = publish(plan, k, &rec, cache, root, true)?;
     Ok((run.outputs, true, published))

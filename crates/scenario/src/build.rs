@@ -2,7 +2,7 @@
 
 use crate::ScenarioError;
 use crate::spec::{DtSpec, Scenario, WallKind};
-use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
+use dem::contact::{Material, PairParams, PairTable};
 use dem::driver::{RunPlan, RunStats};
 use dem::sink::Sink;
 use dem::{
@@ -92,7 +92,7 @@ impl Scenario {
     fn table(&self, p: &mut Problems) -> (PairTable, Vec<Material>, LawKind) {
         let nm = self.materials.len();
         let nw = self.walls.len();
-        let hertz = self.contact.model == "hertz_mindlin";
+        let hertz = self.contact.model == LawKind::HertzMindlin;
         let mats: Vec<Material> = self
             .materials
             .iter()
@@ -112,11 +112,7 @@ impl Scenario {
                 }
             })
             .collect();
-        let td = match self.contact.tangential_damping.as_str() {
-            "equal_normal" => TangentialDamping::EqualNormal,
-            "none" => TangentialDamping::None,
-            _ => TangentialDamping::FromKt,
-        };
+        let td = self.contact.tangential_damping;
         let c = &self.contact;
         let linear = |kn: Option<f64>, kt: Option<f64>, e: f64, mu: f64| {
             let kn = kn.or(c.kn).unwrap_or(1.0);

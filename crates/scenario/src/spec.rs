@@ -14,15 +14,15 @@ pub struct MaterialSpec {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct ContactSpec {
-    /// `linear` or `hertz_mindlin`.
-    pub model: String,
+    /// `model: linear | hertz_mindlin`.
+    pub model: dem::LawKind,
     pub restitution: f64,
     pub friction: f64,
     pub kn: Option<f64>,
     pub kt: Option<f64>,
     pub kt_over_kn: f64,
-    /// `from_kt` (default), `equal_normal`, `none`.
-    pub tangential_damping: String,
+    /// `tangential_damping: from_kt (default) | equal_normal | none`.
+    pub tangential_damping: dem::TangentialDamping,
     pub limit_force: bool,
 }
 
@@ -321,13 +321,13 @@ fn read_materials(m: &mut Map, p: &mut Problems) -> Vec<MaterialSpec> {
 
 fn read_contact(m: &mut Map, p: &mut Problems) -> ContactSpec {
     let mut c = ContactSpec {
-        model: "linear".into(),
+        model: dem::LawKind::Linear,
         restitution: 1.0,
         friction: 0.0,
         kn: None,
         kt: None,
         kt_over_kn: 2.0 / 7.0,
-        tangential_damping: "from_kt".into(),
+        tangential_damping: dem::TangentialDamping::FromKt,
         limit_force: false,
     };
     let Some(n) = m.get("contact") else {
@@ -337,10 +337,11 @@ fn read_contact(m: &mut Map, p: &mut Problems) -> ContactSpec {
     let Some(mut x) = Map::open(n, "contact", p) else {
         return c;
     };
-    c.model = x
-        .choice("model", &["linear", "hertz_mindlin"], true, p)
-        .unwrap_or("linear")
-        .to_string();
+    // each name maps to one variant; `choice` has already refused any other
+    c.model = match x.choice("model", &["linear", "hertz_mindlin"], true, p) {
+        Some("hertz_mindlin") => dem::LawKind::HertzMindlin,
+        _ => dem::LawKind::Linear,
+    };
     c.restitution = x.f64_in("restitution", 0.0, 1.0, p).unwrap_or(1.0);
     c.friction = x
         .f64_opt("friction", p)
@@ -358,20 +359,22 @@ fn read_contact(m: &mut Map, p: &mut Problems) -> ContactSpec {
     {
         c.kt_over_kn = r;
     }
-    c.tangential_damping = x
-        .choice(
-            "tangential_damping",
-            &["from_kt", "equal_normal", "none"],
-            false,
-            p,
-        )
-        .unwrap_or("from_kt")
-        .to_string();
+    const DAMPING: [(&str, dem::TangentialDamping); 3] = [
+        ("from_kt", dem::TangentialDamping::FromKt),
+        ("equal_normal", dem::TangentialDamping::EqualNormal),
+        ("none", dem::TangentialDamping::None),
+    ];
+    let names = DAMPING.map(|(n, _)| n);
+    if let Some(name) = x.choice("tangential_damping", &names, false, p) {
+        if let Some((_, d)) = DAMPING.iter().find(|(n, _)| *n == name) {
+            c.tangential_damping = *d;
+        }
+    }
     c.limit_force = x.bool_opt("limit_force", p).unwrap_or(false);
-    if c.model == "linear" && c.kn.is_none() && !x.has("kn") {
+    if c.model == dem::LawKind::Linear && c.kn.is_none() && !x.has("kn") {
         p.node(n, "contact.kn", "the linear model needs `kn` (N/m)");
     }
-    if c.model == "hertz_mindlin" {
+    if c.model == dem::LawKind::HertzMindlin {
         for k in ["kn", "kt", "kt_over_kn"] {
             if let Some(key) = x.key(k) {
                 p.at(
