@@ -134,6 +134,27 @@ fn code_changes_rerun_exactly_the_stages_they_implement() {
         "{after:?}"
     );
 
+    // a result-table declaration (a unit of the walkers' per-run fit table):
+    // the stages that write or read it run, the simulations do not (the
+    // tables are fingerprinted one by one, not with the whole store crate)
+    edit(
+        &ws.join("crates/contract/src/walkers.rs"),
+        "FIT_RMS: \"fit_rms\", F64, \"m^2\";",
+        "FIT_RMS: \"fit_rms\", F64, \"m^2 (rms)\";",
+    );
+    build(&ws, &target);
+    let table = run(&ws, &target);
+    assert!(
+        table.iter().all(|id| !id.ends_with("/simulate")),
+        "a table edit must not re-run simulations: {table:?}"
+    );
+    assert_eq!(
+        table.iter().filter(|id| id.ends_with("/analyse")).count(),
+        analyses,
+        "{table:?}"
+    );
+    assert!(table.iter().any(|id| id.ends_with("/aggregate")), "{table:?}");
+
     // a comment in the engine, a doc comment in the study and the README: nothing runs
     edit(
         &ws.join("crates/dem/src/world/mod.rs"),
