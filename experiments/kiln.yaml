@@ -30,10 +30,15 @@ profiles:
     dt_factor: 10.0
     settle_max_time: 1.0
     grid:
+      # 3D at R/r̄ = 15: all five Fr at J = 30 % (for β) and J = 20, 40 % at
+      # Fr = 1; 2D at R/r̄ = 40: three Fr at J = 30 % and the two J; two seeds
+      # each (issue #10). S_2D > S_3D needs equal R/r̄: not testable here.
       zip:
-        dim: [3, 3, 3, 3, 3, 2, 2, 2, 2, 2]
-        R_over_r: [15.0, 15.0, 15.0, 15.0, 15.0, 40.0, 40.0, 40.0, 40.0, 40.0]
-        Fr: [0.25, 1.0, 2.25, 1.0, 1.0, 0.25, 1.0, 2.25, 1.0, 1.0]
-        J: [0.3, 0.3, 0.3, 0.2, 0.4, 0.3, 0.3, 0.3, 0.2, 0.4]
+        dim: [3, 3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2]
+        R_over_r: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 40.0, 40.0, 40.0, 40.0, 40.0]
+        Fr: [0.25, 0.56, 1.0, 1.56, 2.25, 1.0, 1.0, 0.25, 1.0, 2.25, 1.0, 1.0]
+        J: [0.3, 0.3, 0.3, 0.3, 0.3, 0.2, 0.4, 0.3, 0.3, 0.3, 0.2, 0.4]
+      replicates: 2
+      seed: 1
   paper: {}
 stages: [simulate, analyse, aggregate]

@@ -169,6 +169,61 @@ pub fn diffusion_eq7(n: &[f64], mean_c: &[f64], length: f64, d_max: f64) -> Resu
     fit_one_parameter(|n, d| theory_mean(n, d, length), n, mean_c, 0.0, d_max)
 }
 
+/// D and a free time origin n₀ from eq. (7), ⟨c⟩(n) = eq7(D, max(n − n₀, 0)),
+/// over the points with n ≥ `n_from` (spec A.5: the spin-up revolution
+/// distorts a fit pinned at ¼ at n = 0). The best D for a given n₀ is a
+/// one-parameter fit; n₀ ∈ [`n0_lo`, `n0_hi`] minimises the residual of that
+/// fit (both argmin Brent). The standard error of D is the one of the inner
+/// fit at the optimum n₀ (conditional on n₀); n₀ is returned as found.
+pub fn diffusion_eq7_free_origin(
+    n: &[f64],
+    mean_c: &[f64],
+    length: f64,
+    d_max: f64,
+    n_from: f64,
+    (n0_lo, n0_hi): (f64, f64),
+) -> Result<(Fit1, f64), FitError> {
+    let (x, y): (Vec<f64>, Vec<f64>) = n
+        .iter()
+        .zip(mean_c)
+        .filter(|(n, c)| **n >= n_from && c.is_finite())
+        .map(|(n, c)| (*n, *c))
+        .unzip();
+    let inner = |n0: f64| {
+        fit_one_parameter(
+            |n, d| theory_mean((n - n0).max(0.0), d, length),
+            &x,
+            &y,
+            0.0,
+            d_max,
+        )
+    };
+    // the outer problem: n₀ ↦ rms of the best D at that n₀
+    let outer = fit_one_parameter(
+        |_, n0| inner(n0).map_or(f64::INFINITY, |f| f.rms),
+        &[0.0, 0.0],
+        &[0.0, 0.0],
+        n0_lo,
+        n0_hi,
+    )?;
+    let n0 = outer.value;
+    Ok((inner(n0)?, n0))
+}
+
+/// Cells of size ≥ `cell` that fit in `extent`: ⌊extent/cell⌋, except that a
+/// quotient within 10⁻⁹ (relative) of an integer counts as that integer — so
+/// 2R/Δ = 11.999999999999998 (R/r̄ = 15, Δ = 2.5 r̄) gives 12 cells, not 11.
+pub fn cell_count(extent: f64, cell: f64) -> usize {
+    let q = extent / cell;
+    let r = q.round();
+    let n = if (q - r).abs() <= 1e-9 * r.abs().max(1.0) {
+        r
+    } else {
+        q.floor()
+    };
+    n.max(1.0) as usize
+}
+
 /// A regular 2D grid (transverse plane), cells of `dx` starting at (`y0`, `z0`).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Grid2 {
@@ -233,9 +288,50 @@ pub fn mixing_speed(n: &[f64], m: &[f64], s_max: f64) -> Result<Fit1, FitError> 
     fit_one_parameter(|n, s| 1.0 - (-s * n).exp(), n, m, 0.0, s_max)
 }
 
+/// S from M(n) = 1 − (1 − M₀) exp(−S n) with the measured M₀ = M(0) (spec
+/// A.7: particles straddling the colour interface make M(0) > 0 on any grid).
+pub fn mixing_speed_from(n: &[f64], m: &[f64], m0: f64, s_max: f64) -> Result<Fit1, FitError> {
+    fit_one_parameter(|n, s| 1.0 - (1.0 - m0) * (-s * n).exp(), n, m, 0.0, s_max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cell_counts_round_near_integers_and_floor_otherwise() {
+        // R/r̄ = 15 with Δ = 2.5 r̄: 2R/Δ is 11.999999999999998 in floating point
+        let (r_mean, big_r) = (0.0025, 15.0 * 0.0025);
+        assert!(2.0 * big_r / (2.5 * r_mean) < 12.0);
+        assert_eq!(cell_count(2.0 * big_r, 2.5 * r_mean), 12);
+        assert_eq!(cell_count(1.0, 0.3), 3);
+        assert_eq!(cell_count(1.0, 0.26), 3);
+        assert_eq!(cell_count(0.1, 1.0), 1);
+    }
+
+    #[test]
+    fn eq7_with_a_free_origin_recovers_d_and_the_delay() {
+        // a bed that starts mixing half a revolution late
+        let (l, d, n0) = (1.0, 2e-3, 0.5);
+        let n: Vec<f64> = (0..=40).map(|k| k as f64).collect();
+        let c: Vec<f64> = n.iter().map(|&n| theory_mean((n - n0).max(0.0), d, l)).collect();
+        let (f, n0_fit) = diffusion_eq7_free_origin(&n, &c, l, 0.1, 1.0, (-2.0, 2.0)).unwrap();
+        assert!((f.value - d).abs() < 1e-3 * d, "{f:?}");
+        assert!((n0_fit - n0).abs() < 1e-3, "{n0_fit}");
+        // the pinned fit over all n is biased by the delay
+        let pinned = diffusion_eq7(&n, &c, l, 0.1).unwrap();
+        assert!((pinned.value - d).abs() > 5e-3 * d, "{pinned:?}");
+    }
+
+    #[test]
+    fn mixing_speed_with_the_measured_start() {
+        let n: Vec<f64> = (0..=40).map(|k| k as f64).collect();
+        let m: Vec<f64> = n.iter().map(|&n| 1.0 - 0.9 * (-0.2 * n).exp()).collect();
+        let f = mixing_speed_from(&n, &m, m[0], 5.0).unwrap();
+        assert!((f.value - 0.2).abs() < 1e-6 && f.rms < 1e-9, "{f:?}");
+        // pinned at M(0) = 0 it is not
+        assert!((mixing_speed(&n, &m, 5.0).unwrap().value - 0.2).abs() > 1e-3);
+    }
 
     #[test]
     fn cell_of_finds_the_interval_and_rejects_outside_points() {

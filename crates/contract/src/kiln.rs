@@ -29,6 +29,12 @@ crate::table! {
         KN: "kn", F64, "N/m";
         DT: "dt", F64, "s";
         STEPS_PER_FRAME: "steps_per_frame", U64, "";
+        /// Cells per side of the transverse M(n) grid, chosen on the settled bed.
+        GRID_CELLS: "grid_cells", U64, "";
+        /// M of random colourings of the settled bed on that grid.
+        M_RANDOM: "M_random", F64, "";
+        /// Simulated settling time before colouring.
+        SETTLE_TIME: "settle_time", F64, "s";
     }
 }
 
@@ -95,6 +101,17 @@ crate::table! {
         CATARACT_FRACTION: "cataract_fraction", F64, "";
         COROTATING_FRACTION: "corotating_fraction", F64, "";
         REGIME: "regime", Str, "";
+        L_OVER_R: "L_over_R", F64, "";
+        SEED: "seed", U64, "";
+        /// Orbital rate of the wall layer over Ω (1: no slip on the mantle).
+        SLIP_RATIO: "slip_ratio", F64, "";
+        /// M of random colourings of the settled bed on the M(n) grid.
+        M_RANDOM: "M_random", F64, "";
+        GRID_CELLS: "grid_cells", U64, "";
+        /// rms of M(n) against 1 − (1 − M₀) e^(−S n).
+        S_FIT_RMS: "S_fit_rms", F64, "";
+        /// The time origin of the eq. (7) fit (free, fitted for n ≥ 1).
+        D_EQ7_N0: "D_eq7_n0", F64, "rev";
     }
 }
 
@@ -152,7 +169,7 @@ gathered! {
 gathered! {
     /// Every run's derived quantities (published).
     setup_all = "setup.parquet", "setup", setup
-        [G, OMEGA, R, L, N_P, R_MEAN, M_MEAN, KN, DT, STEPS_PER_FRAME]
+        [G, OMEGA, R, L, N_P, R_MEAN, M_MEAN, KN, DT, STEPS_PER_FRAME, GRID_CELLS, M_RANDOM, SETTLE_TIME]
 }
 
 /// Published tables, in report order.

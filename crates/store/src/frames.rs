@@ -8,25 +8,37 @@
 use crate::table::{Cell, ColType::*, StoreError, TableSchema, TableWriter, col};
 use std::path::Path;
 
+/// File names of a simulation's output directory.
+pub const FRAMES_FILE: &str = "frames.parquet";
+pub const CONTACTS_FILE: &str = "contacts.parquet";
+
+/// The columns of `frames.parquet`, spelled once (readers use these).
+pub mod frame {
+    use crate::table::{ColType::*, Column, col};
+    pub const TIME: Column = col("time", F64, "s");
+    pub const ID: Column = col("id", U64, "");
+    pub const X: Column = col("x", F64, "m");
+    pub const Y: Column = col("y", F64, "m");
+    pub const Z: Column = col("z", F64, "m");
+    pub const VX: Column = col("vx", F64, "m/s");
+    pub const VY: Column = col("vy", F64, "m/s");
+    pub const VZ: Column = col("vz", F64, "m/s");
+    pub const WX: Column = col("wx", F64, "rad/s");
+    pub const WY: Column = col("wy", F64, "rad/s");
+    pub const WZ: Column = col("wz", F64, "rad/s");
+    pub const RADIUS: Column = col("radius", F64, "m");
+    pub const SPECIES: Column = col("species", U32, "");
+    pub const TAG: Column = col("tag", U32, "");
+    /// In file order.
+    pub const ALL: [Column; 14] = [
+        TIME, ID, X, Y, Z, VX, VY, VZ, WX, WY, WZ, RADIUS, SPECIES, TAG,
+    ];
+}
+
 pub fn frames_schema() -> TableSchema {
     TableSchema {
         name: "frames",
-        columns: vec![
-            col("time", F64, "s"),
-            col("id", U64, ""),
-            col("x", F64, "m"),
-            col("y", F64, "m"),
-            col("z", F64, "m"),
-            col("vx", F64, "m/s"),
-            col("vy", F64, "m/s"),
-            col("vz", F64, "m/s"),
-            col("wx", F64, "rad/s"),
-            col("wy", F64, "rad/s"),
-            col("wz", F64, "rad/s"),
-            col("radius", F64, "m"),
-            col("species", U32, ""),
-            col("tag", U32, ""),
-        ],
+        columns: frame::ALL.to_vec(),
     }
 }
 
@@ -95,10 +107,10 @@ impl SimWriter {
         with_contacts: bool,
         meta: &[(String, String)],
     ) -> Result<Self, StoreError> {
-        let frames = TableWriter::create(&dir.join("frames.parquet"), frames_schema(), meta)?;
+        let frames = TableWriter::create(&dir.join(FRAMES_FILE), frames_schema(), meta)?;
         let contacts = if with_contacts {
             Some(TableWriter::create(
-                &dir.join("contacts.parquet"),
+                &dir.join(CONTACTS_FILE),
                 contacts_schema(),
                 meta,
             )?)

@@ -71,34 +71,79 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
             match ok {
                 Some(true) => "✔".into(),
                 Some(false) => "✘".into(),
-                None => "not enough runs".into(),
+                None => "not testable in this profile".into(),
             },
         ]);
         ok
     };
-    // β
-    let beta = results
-        .table(exponent::TABLE.file)
-        .ok()
-        .and_then(|t| {
-            let (d, b, e) = (col(&t, summary::DIM.name), col(&t, exponent::BETA.name), col(&t, exponent::BETA_STDERR.name));
-            (0..t.rows()).find(|&k| d[k] == 3.0).map(|k| (b[k], e[k]))
-        });
+    // β: its 95 % interval contains 1, and D varies by less than 1.5× over Fr
+    // (3D, J = 30 %; spec §6.3 kiln quick, revision)
+    let beta = results.table(exponent::TABLE.file).ok().and_then(|t| {
+        let (d, j, b, e, n) = (
+            col(&t, summary::DIM.name),
+            col(&t, exponent::J.name),
+            col(&t, exponent::BETA.name),
+            col(&t, exponent::BETA_STDERR.name),
+            col(&t, exponent::POINTS.name),
+        );
+        (0..t.rows())
+            .find(|&k| d[k] == 3.0 && (j[k] - 0.3).abs() < 1e-9)
+            .map(|k| (b[k], e[k], n[k] as usize))
+    });
+    let interval = beta.map(|(b, e, n)| {
+        let h = student_t95(n.saturating_sub(2)) * e;
+        (b - h, b + h, n)
+    });
     let ok = check(
-        "D* ∝ Ω^(1.0 ± 0.3)",
-        beta.map_or("–".into(), |(b, e)| format!("β = {}", plus_minus(b, e))),
-        beta.map(|(b, _)| (b - 1.0).abs() <= 0.3),
+        "D* ∝ Ω^β: the 95 % interval of β contains 1 (3D, J 30 %)",
+        match (beta, interval) {
+            (Some((b, e, _)), Some((lo, hi, n))) => {
+                format!("β = {} from {n} runs, 95 %: [{}, {}]", plus_minus(b, e), sig(lo, 3), sig(hi, 3))
+            }
+            _ => "–".into(),
+        },
+        interval
+            .filter(|(lo, hi, n)| *n >= 3 && lo.is_finite() && hi.is_finite())
+            .map(|(lo, hi, _)| lo <= 1.0 && 1.0 <= hi),
     );
-    if ok == Some(false) {
-        let g = group(runs, 3);
-        let d30: Vec<String> = g.get(&30).map_or(vec![], |v| {
-            v.iter()
-                .map(|r| format!("{} at Fr {:.2}", sig(r.get(summary::D_OVER_SMALL_R2.name), 3), r.fr))
-                .collect()
-        });
+    let g = group(runs, 3);
+    let d30: Vec<(f64, f64)> = g.get(&30).map_or(vec![], |v| {
+        v.iter().map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name))).collect()
+    });
+    // mean over seeds per Fr
+    let mut per_fr: Vec<(f64, f64, usize)> = vec![];
+    for (fr, d) in d30.iter().filter(|(_, d)| d.is_finite()) {
+        match per_fr.iter_mut().find(|(f, _, _)| f == fr) {
+            Some(e) => {
+                e.1 += d;
+                e.2 += 1;
+            }
+            None => per_fr.push((*fr, *d, 1)),
+        }
+    }
+    let means: Vec<f64> = per_fr.iter().map(|(_, s, n)| s / *n as f64).collect();
+    let (dmin, dmax) = (
+        means.iter().copied().fold(f64::INFINITY, f64::min),
+        means.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let ok_d = check(
+        "D varies by less than 1.5× over Fr (3D, J 30 %)",
+        if means.is_empty() {
+            "–".into()
+        } else {
+            format!(
+                "D/r̄² {} at Fr {}: max/min = {}",
+                means.iter().map(|d| sig(*d, 3)).collect::<Vec<_>>().join(", "),
+                per_fr.iter().map(|(f, _, _)| format!("{f:.2}")).collect::<Vec<_>>().join(", "),
+                sig(dmax / dmin, 3)
+            )
+        },
+        (means.len() >= 3).then_some(dmax / dmin < 1.5),
+    );
+    if ok == Some(false) || ok_d == Some(false) {
         notes.push(format!(
-            "Why β is off 1.0: β = 1 means D independent of Fr. Our D/r̄² at J 30 % is {} (Fig. 7, right), so D grows with Fr somewhere in the range and D* = DΩ/2π rises faster than Ω. These runs have R/r̄ = {} and few drum speeds; the paper's flat D(Fr) is for R/r̄ = 40 with five speeds, which this profile does not run.",
-            d30.join(", "),
+            "Why the D* exponent check fails: β = 1 means D independent of Fr. Our D/r̄² at J 30 % is {} (Fig. 7, right). These runs have R/r̄ = {}; the paper's flat D(Fr) is for R/r̄ = 40 (the reference pipeline runs one such cell).",
+            d30.iter().map(|(f, d)| format!("{} at Fr {f:.2}", sig(*d, 3))).collect::<Vec<_>>().join(", "),
             sig(runs.iter().find(|r| r.dim == 3).map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name)), 3)
         ));
     }
@@ -155,39 +200,40 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
             (by_j.len() >= 2).then(|| decreasing(&by_j, 0)),
         );
     }
-    // S_2D > S_3D
+    // S_2D > S_3D: a comparison at equal R/r̄, J and Fr (spec §6.3 revision);
+    // a profile without such pairs cannot make it
     let pairs: Vec<(f64, f64)> = runs
         .iter()
         .filter(|r| r.dim == 3)
         .filter_map(|r3| {
             runs.iter()
-                .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
+                .find(|r| {
+                    r.dim == 2
+                        && r.fr == r3.fr
+                        && r.j == r3.j
+                        && r.get(summary::R_OVER_R.name) == r3.get(summary::R_OVER_R.name)
+                })
                 .map(|r2| (r2.get(summary::S.name), r3.get(summary::S.name)))
         })
         .collect();
     let wins = pairs.iter().filter(|(a, b)| a > b).count();
     let ok = check(
-        "S_2D > S_3D",
-        format!("{wins} of {} conditions", pairs.len()),
+        "S_2D > S_3D (equal R/r̄, J, Fr)",
+        if pairs.is_empty() {
+            "no 2D and 3D runs at equal R/r̄, J and Fr".into()
+        } else {
+            format!("{wins} of {} conditions", pairs.len())
+        },
         (!pairs.is_empty()).then_some(wins * 5 >= pairs.len() * 4),
     );
     if ok == Some(false) {
-        let r3 = runs
-            .iter()
-            .find(|r| r.dim == 3)
-            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
-        let r2 = runs
-            .iter()
-            .find(|r| r.dim == 2)
-            .map_or(f64::NAN, |r| r.get(summary::R_OVER_R.name));
-        let wins_r = pairs_random(runs);
         let m_random = |dim: u64| m_random_range(results, runs, dim);
         notes.push(format!(
-            "Why S_2D < S_3D here: in 2D, M is computed on the spec's 2.5 r̄ grid over a few hundred particles, about 1.5 per occupied cell, so even a random colouring of the same positions gives M well below 1 (M_random over the second half of the runs: {} in 2D against {} in 3D) and the fit of 1 − exp(−S n) returns a small S. With M / M_random instead (dashed in Fig. 10) the 2D S beats the 3D S in {wins_r}. The two are also not the same drum in particle sizes: R/r̄ = {} in 3D against {} in 2D in this profile; we have not run them at equal R/r̄.",
+            "Why S_2D ≤ S_3D here: {wins} of {} pairs. M_random over the second half of the runs: {} in 2D, {} in 3D; with M/M_random (dashed in Fig. 10) the 2D S wins in {}.",
+            pairs.len(),
             m_random(2),
             m_random(3),
-            sig(r3, 3),
-            sig(r2, 3)
+            pairs_random(runs)
         ));
     }
     // regimes at the ends: strict (a mixed regime is not the pure one)
@@ -221,7 +267,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     (
         ReportTable {
             id: "kiln-checks".into(),
-            caption: "What the quick profile must show (issue #4), checked on these results".into(),
+            caption: "What the quick profile must show (issues #4 and #10), checked on these results; a check the profile cannot make says so".into(),
             header: ["trend", "found", "holds"].map(String::from).to_vec(),
             rows,
             note: None,
@@ -230,9 +276,32 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     )
 }
 
+/// The two-sided 95 % quantile of Student's t with `dof` degrees of freedom
+/// (table for 1–30; 1.96 beyond); NaN for 0.
+fn student_t95(dof: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    match dof {
+        0 => f64::NAN,
+        d if d <= 30 => T[d - 1],
+        _ => 1.96,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn student_t_quantiles() {
+        assert_eq!(student_t95(8), 2.306);
+        assert_eq!(student_t95(1), 12.706);
+        assert_eq!(student_t95(100), 1.96);
+        assert!(student_t95(0).is_nan());
+    }
 
     #[test]
     fn monotonicity_with_inversions() {

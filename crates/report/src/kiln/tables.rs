@@ -66,8 +66,11 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
         "⟨c⟩ R²",
         "rms(c − eq. 5)",
         "S (1/rev)",
+        "S fit rms",
+        "M grid (M_random)",
         "S of M/M_random",
-        "M fit rms",
+        "eq. 7 n₀ (rev)",
+        "slip ratio",
         "airborne (hop ≥ 2r̄)",
         "in a cataract (flight ≥ R/2)",
         "co-rotating",
@@ -90,8 +93,15 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
                 sig(r.get(summary::MEAN_C_FIT_R2.name), 4),
                 sig(r.get(summary::PROFILE_RMS.name), 2),
                 plus_minus(r.get(summary::S.name), r.get(summary::S_STDERR.name)),
+                sig(r.get(summary::S_FIT_RMS.name), 2),
+                format!(
+                    "{0}×{0} ({1})",
+                    r.get(summary::GRID_CELLS.name),
+                    sig(r.get(summary::M_RANDOM.name), 3)
+                ),
                 plus_minus(r.get(summary::S_VS_RANDOM.name), r.get(summary::S_VS_RANDOM_STDERR.name)),
-                sig(r.get(summary::M_FIT_RMS.name), 2),
+                sig(r.get(summary::D_EQ7_N0.name), 2),
+                sig(r.get(summary::SLIP_RATIO.name), 2),
                 format!("{:.1} %", 100.0 * r.get(summary::AIRBORNE_FRACTION.name)),
                 format!("{:.2} %", 100.0 * r.get(summary::CATARACT_FRACTION.name)),
                 format!("{:.1} %", 100.0 * r.get(summary::COROTATING_FRACTION.name)),
@@ -101,7 +111,7 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
         .collect();
     ReportTable {
         id: "kiln-fits".into(),
-        caption: "Fitted D and S per run, with standard errors and fit diagnostics (D only in 3D: the 2D runs have no axis)".into(),
+        caption: "Fitted D and S per run, with standard errors and fit diagnostics (D only in 3D: the 2D runs have no axis). S from M = 1 − (1 − M₀)e^(−Sn) with the measured M₀, on the transverse grid chosen on the settled bed so that random colourings give M_random ≥ 0.95 (CHOICE, spec A.7); D by eq. 8 (linear, n ≥ 1) and eq. 7 (n ≥ 1, free time origin n₀). Slip ratio: orbital rate of the wall layer over Ω (1 = no slip; spheres without rolling resistance roll on the mantle).".into(),
         header,
         rows,
         note: None,

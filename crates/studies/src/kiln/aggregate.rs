@@ -135,7 +135,11 @@ impl Stage for Aggregate {
         )?;
         for ((dim, jbits), pts) in &series {
             let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|(_, d)| d.is_finite()).collect();
-            if pts.len() < 2 {
+            // an exponent needs two drum speeds (replicates at one Fr give none)
+            let mut speeds: Vec<u64> = pts.iter().map(|(fr, _)| fr.to_bits()).collect();
+            speeds.sort_unstable();
+            speeds.dedup();
+            if speeds.len() < 2 {
                 continue;
             }
             let omega: Vec<f64> = pts.iter().map(|(fr, _)| fr.sqrt()).collect();

@@ -4,10 +4,12 @@
 use super::KilnParams;
 use contract::kiln::{FIT, frame_stats, profiles, series, setup, velocity_field};
 use analysis::mixing::{
-    Grid1, Grid2, Shape, concentration_profile, diffusion_eq7, diffusion_linear,
-    entropy_mixing_index, mean_concentration, mixing_speed, theory_profile,
+    Grid1, Grid2, Shape, cell_count, concentration_profile, diffusion_eq7_free_origin,
+    diffusion_linear, entropy_mixing_index, mean_concentration, mixing_speed_from,
+    theory_profile,
 };
 use pipeline::{Scope, Stage, StageContext, StageError};
+use store::frames::frame;
 use store::{Cell, TableWriter, read_table};
 
 pub struct Analyse;
@@ -47,6 +49,8 @@ pub fn classify(
 
 /// The derived quantities of a run as simulate recorded them (`setup.parquet`).
 struct Recorded {
+    grid_cells: usize,
+    m_random: f64,
     dim: usize,
     r_mean: f64,
     big_r: f64,
@@ -62,6 +66,8 @@ fn recorded(ctx: &StageContext, p: &KilnParams) -> Result<Recorded, StageError> 
             .ok_or_else(|| StageError::Failed(format!("{}: no {}", setup::TABLE.file, c.name)))
     };
     Ok(Recorded {
+        grid_cells: one(setup::GRID_CELLS)? as usize,
+        m_random: one(setup::M_RANDOM)?,
         dim: p.dim as usize,
         r_mean: one(setup::R_MEAN)?,
         big_r: one(setup::R)?,
@@ -104,21 +110,21 @@ impl Stage for Analyse {
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
         let p = &KilnParams::read(ctx.params)?;
         let s = recorded(ctx, p)?;
-        let frames = read_table(&input(ctx, "frames.parquet")?.path)?;
+        let frames = read_table(&input(ctx, store::frames::FRAMES_FILE)?.path)?;
         let stats = read_table(&input(ctx, frame_stats::TABLE.file)?.path)?;
         let col = |t: &store::Table, c: &str| {
             t.f64(c)
                 .ok_or_else(|| StageError::Failed(format!("missing column {c}")))
         };
         let (n_col, x, y, z, vy, vz, r, tag) = (
-            col(&frames, "time")?,
-            col(&frames, "x")?,
-            col(&frames, "y")?,
-            col(&frames, "z")?,
-            col(&frames, "vy")?,
-            col(&frames, "vz")?,
-            col(&frames, "radius")?,
-            col(&frames, "tag")?,
+            col(&frames, frame::TIME.name)?,
+            col(&frames, frame::X.name)?,
+            col(&frames, frame::Y.name)?,
+            col(&frames, frame::Z.name)?,
+            col(&frames, frame::VY.name)?,
+            col(&frames, frame::VZ.name)?,
+            col(&frames, frame::RADIUS.name)?,
+            col(&frames, frame::TAG.name)?,
         );
         let np = frames.rows() / (stats.rows().max(1));
         let nframes = stats.rows();
@@ -128,23 +134,32 @@ impl Stage for Analyse {
             Shape::Disk
         };
         let cell = p.cell_over_r * s.r_mean;
-        let nl = (s.length / cell).floor().max(1.0) as usize;
+        let nl = cell_count(s.length, cell);
         let slices = Grid1 {
             x0: -s.length / 2.0,
             dx: s.length / nl as f64,
             n: nl,
         };
-        let nt = (2.0 * s.big_r / cell).floor().max(1.0) as usize;
-        let g1 = Grid1 {
-            x0: -s.big_r,
-            dx: 2.0 * s.big_r / nt as f64,
-            n: nt,
+        // M(n) on the grid simulate chose on the settled bed (spec A.7); the
+        // velocity field on the fine cells of `cell_over_r`·r̄
+        let square = |nt: usize| {
+            let g1 = Grid1 {
+                x0: -s.big_r,
+                dx: 2.0 * s.big_r / nt as f64,
+                n: nt,
+            };
+            Grid2 { a: g1, b: g1 }
         };
-        let grid = Grid2 { a: g1, b: g1 };
+        let grid = square(s.grid_cells);
+        let vgrid = square(cell_count(2.0 * s.big_r, cell));
         let (mut ns, mut cs, mut ms, mut mns, mut cor) = (vec![], vec![], vec![], vec![], vec![]);
         let mut profiles: Vec<Vec<f64>> = vec![];
         // velocity field: sums over frames after the first revolution, per grid cell
-        let mut vfield = vec![(0.0f64, 0.0f64, 0u64); grid.a.n * grid.b.n];
+        let mut vfield = vec![(0.0f64, 0.0f64, 0u64); vgrid.a.n * vgrid.b.n];
+        // slip: mean orbital rate of the wall layer (within slip_layer_over_r·r̄
+        // of the mantle) over frames after the first revolution
+        let layer = s.big_r - p.slip_layer_over_r * s.r_mean;
+        let (mut orbit_sum, mut orbit_n) = (0.0, 0usize);
         let air = col(&stats, frame_stats::AIRBORNE_FRACTION.name)?;
         let cat = col(&stats, frame_stats::CATARACT_FRACTION.name)?;
         let mut w = TableWriter::create(
@@ -179,9 +194,14 @@ impl Stage for Analyse {
             };
             if n >= 1.0 {
                 for k in rg.clone() {
-                    let (i, j) = (grid.a.cell_of(y[k]), grid.b.cell_of(z[k]));
+                    let rho2 = y[k] * y[k] + z[k] * z[k];
+                    if rho2 > layer * layer {
+                        orbit_sum += (y[k] * vz[k] - z[k] * vy[k]) / rho2;
+                        orbit_n += 1;
+                    }
+                    let (i, j) = (vgrid.a.cell_of(y[k]), vgrid.b.cell_of(z[k]));
                     if let (Some(i), Some(j)) = (i, j) {
-                        let c = &mut vfield[i * grid.b.n + j];
+                        let c = &mut vfield[i * vgrid.b.n + j];
                         c.0 += vy[k];
                         c.1 += vz[k];
                         c.2 += 1;
@@ -243,14 +263,24 @@ impl Stage for Analyse {
         let revs = p.revolutions;
         let fail = |e: analysis::FitError| StageError::Failed(e.to_string());
         // D in m² per revolution; linear fit over n ∈ [1, revs] (spec CHOICE), eq (7) over all n
-        let (d_lin, d_lin_err, lf, d7) = if s.dim == 3 {
+        let (d_lin, d_lin_err, lf, d7, d7_n0) = if s.dim == 3 {
             let sel: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= 1.0).collect();
             let (a, b): (Vec<f64>, Vec<f64>) = sel.iter().map(|&k| (ns[k], cs[k])).unzip();
             let (d, de, lf) = diffusion_linear(&a, &b, s.length).map_err(fail)?;
-            let d7 = diffusion_eq7(&ns, &cs, s.length, s.length * s.length).map_err(fail)?;
-            (d, de, lf.r2, d7.value)
+            // eq. (7) for n ≥ 1 with a free time origin n₀ ∈ [−1, 1] rev (spec
+            // A.5; CHOICE window), not pinned at ¼ at n = 0
+            let (d7, n0) = diffusion_eq7_free_origin(
+                &ns,
+                &cs,
+                s.length,
+                s.length * s.length,
+                1.0,
+                (-1.0, 1.0),
+            )
+            .map_err(fail)?;
+            (d, de, lf.r2, d7.value, n0)
         } else {
-            (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         };
         // profiles at a quarter, half, three quarters and the end of the run
         // against eq. (5) with the eq. (7) D (the paper's Fig. 6 uses n = 10…40)
@@ -296,13 +326,13 @@ impl Stage for Analyse {
             &[],
         )?;
         let wall = s.omega * s.big_r;
-        for i in 0..grid.a.n {
-            for j in 0..grid.b.n {
-                let (sy, sz, m) = vfield[i * grid.b.n + j];
+        for i in 0..vgrid.a.n {
+            for j in 0..vgrid.b.n {
+                let (sy, sz, m) = vfield[i * vgrid.b.n + j];
                 if m > 0 {
                     vw.push(&[
-                        Cell::F64(grid.a.centre(i) / s.big_r),
-                        Cell::F64(grid.b.centre(j) / s.big_r),
+                        Cell::F64(vgrid.a.centre(i) / s.big_r),
+                        Cell::F64(vgrid.b.centre(j) / s.big_r),
                         Cell::F64(sy / m as f64 / wall),
                         Cell::F64(sz / m as f64 / wall),
                         Cell::U64(m),
@@ -311,8 +341,15 @@ impl Stage for Analyse {
             }
         }
         vw.finish()?;
-        let sf = mixing_speed(&ns, &ms, 20.0).map_err(fail)?;
-        let sfn = mixing_speed(&ns, &mns, 20.0).map_err(fail)?;
+        // M = 1 − (1 − M₀) e^(−S n) with the measured M₀ (spec A.7)
+        let sf = mixing_speed_from(&ns, &ms, ms.first().copied().unwrap_or(0.0), 20.0).map_err(fail)?;
+        let sfn = mixing_speed_from(&ns, &mns, mns.first().copied().unwrap_or(0.0), 20.0)
+            .map_err(fail)?;
+        let slip_ratio = if orbit_n > 0 {
+            orbit_sum / orbit_n as f64 / s.omega
+        } else {
+            f64::NAN
+        };
         // regime from the second half of the run
         let half: Vec<usize> = (0..ns.len()).filter(|&k| ns[k] >= revs / 2.0).collect();
         let mean = |v: &[f64]| half.iter().map(|&k| v[k]).sum::<f64>() / half.len().max(1) as f64;
@@ -350,6 +387,13 @@ impl Stage for Analyse {
             Cell::F64(fk),
             Cell::F64(fc),
             Cell::Str(regime.to_string()),
+            Cell::F64(p.L_over_R),
+            Cell::U64(ctx.seed),
+            Cell::F64(slip_ratio),
+            Cell::F64(s.m_random),
+            Cell::U64(s.grid_cells as u64),
+            Cell::F64(sf.rms),
+            Cell::F64(d7_n0),
         ])?;
         out.finish()?;
         Ok(())

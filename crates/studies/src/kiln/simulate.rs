@@ -214,7 +214,22 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         check_every: 200,
         max_time: p.settle_max_time,
     };
-    settle(&mut w, &crit).map_err(|e| StageError::Failed(e.to_string()))?;
+    let (settle_time, settled) =
+        settle(&mut w, &crit).map_err(|e| StageError::Failed(e.to_string()))?;
+    if !settled {
+        // an unsettled bed is never coloured silently (issue #10, defect 5)
+        let n = w.len().max(1) as f64;
+        return Err(StageError::Failed(format!(
+            "the bed did not settle within settle_max_time = {} s: E_kin/(N m̄ g r̄) = {:.3e} (criterion settle_ke < {:e}), max|v|/√(g r̄) = {:.3e} (criterion settle_speed < {:e}); raise settle_max_time or check the fill",
+            p.settle_max_time,
+            w.kinetic_energy() / n / (s.m_mean * gr),
+            p.settle_ke,
+            w.max_speed() / gr.sqrt(),
+            p.settle_speed
+        )));
+    }
+    // the transverse grid, chosen on the settled bed before colouring (spec A.7)
+    let (grid_cells, m_random) = choose_grid(&w, s, ctx.seed);
     // colour at n = 0: red (bit 0) if x ≥ 0 (3D, along the axis); black (bit 1)
     // if y ≥ 0 (left/right seen along the axis; in 2D the plane's first axis)
     let dim = D::D;
@@ -269,6 +284,9 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         store::Cell::F64(s.kn),
         store::Cell::F64(w.dt()),
         store::Cell::U64(steps_per_frame),
+        store::Cell::U64(grid_cells as u64),
+        store::Cell::F64(m_random),
+        store::Cell::F64(settle_time),
     ])?;
     st.finish()?;
     let mut stats = store::TableWriter::create(
@@ -306,8 +324,9 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     };
     w.set_record_contacts(false);
     // "airborne" = in ballistic flight: no contact for at least the time of a
-    // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); contacts are
-    // sampled 20 times per such interval
+    // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); the touched
+    // flags are read 20 times per such interval (every contact in between
+    // counts, spec A.5)
     let t_flight = (4.0 * s.r_mean / s.g).sqrt();
     // "in a cataract" = no contact for at least a free fall over
     // `cataract_fall_over_R`·R (CHOICE, default R/2): a flight across the drum,
@@ -315,9 +334,7 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     let t_cataract = (2.0 * p.cataract_fall_over_R * s.big_r / s.g).sqrt();
     let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
     let mut recorder = KilnRecorder {
-        flight: FlightDetector {
-            last_contact: vec![w.time(); w.len()],
-        },
+        flight: FlightDetector::new(w.len(), w.time()),
         sample,
         steps_per_frame,
         frames,
@@ -341,29 +358,6 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
     out.finish()?;
     stats.finish()?;
     return Ok(());
-
-    /// The flight detector: when each particle (id order) was last seen in
-    /// contact, from samples of `contact_counts()` (the contacts of the last
-    /// force evaluation at the sample).
-    struct FlightDetector {
-        last_contact: Vec<f64>,
-    }
-
-    impl FlightDetector {
-        fn sample<D: Dim>(&mut self, w: &World<D>) {
-            for (k, c) in w.contact_counts().into_iter().enumerate() {
-                if c > 0 {
-                    self.last_contact[k] = w.time();
-                }
-            }
-        }
-        /// Fraction of particles without a contact for at least `t_min`.
-        fn flying<D: Dim>(&self, w: &World<D>, t_min: f64) -> f64 {
-            let last = &self.last_contact;
-            last.iter().filter(|&&t| w.time() - t >= t_min).count() as f64
-                / last.len().max(1) as f64
-        }
-    }
 
     /// The kiln's observer: samples the flight detector every `sample` steps
     /// within each frame and at the end of each frame, then writes the frame
@@ -395,8 +389,9 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
             &mut self,
             at: &mut dem::driver::Sample<'_, D>,
         ) -> Result<(), dem::sink::SinkError> {
+            let touched = at.take_touched();
             let w = at.world();
-            self.flight.sample(w);
+            self.flight.record(w.time(), &touched);
             if at.step() % self.steps_per_frame != 0 {
                 return Ok(());
             }
@@ -404,8 +399,8 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
             let written = (self.write)(w, self.out, f).and_then(|()| {
                 self.stats.push(&[
                     store::Cell::F64(f as f64 / self.per_rev as f64),
-                    store::Cell::F64(self.flight.flying(w, self.t_flight)),
-                    store::Cell::F64(self.flight.flying(w, self.t_cataract)),
+                    store::Cell::F64(self.flight.flying(w.time(), self.t_flight)),
+                    store::Cell::F64(self.flight.flying(w.time(), self.t_cataract)),
                 ])?;
                 Ok(())
             });
@@ -419,6 +414,85 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
             }
             Ok(())
         }
+    }
+}
+
+/// Random colourings averaged when choosing the grid.
+const GRID_COLOURINGS: usize = 4;
+
+/// The transverse position (drum cross-section) of every particle: (y, z) in
+/// 3D, the plane's (x, y) in 2D.
+pub(crate) fn transverse<D: Dim>(w: &World<D>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let ps = w.particles();
+    let (a, b) = if D::D == 3 { (1, 2) } else { (0, 1) };
+    (
+        ps.iter().map(|q| q.position[a]).collect(),
+        ps.iter().map(|q| q.position[b]).collect(),
+        ps.iter().map(|q| q.radius).collect(),
+    )
+}
+
+/// The transverse grid for M(n) (spec A.7, CHOICE): the finest n × n grid
+/// over [−R, R]², from cells of `cell_over_r`·r̄ down to 2 per side, on which
+/// random colourings (each particle black with probability ½, seeded) of the
+/// settled bed give M ≥ `grid_m_random_min`; chosen before colouring, from
+/// positions only. Returns (cells per side, that M_random).
+fn choose_grid<D: Dim>(w: &World<D>, s: &Setup, seed: u64) -> (usize, f64) {
+    use analysis::mixing::{Grid1, Grid2, Shape, cell_count, entropy_mixing_index};
+    let (a, b, r) = transverse(w);
+    let shape = if D::D == 3 { Shape::Sphere } else { Shape::Disk };
+    let mut rng = dem::rng::Rng::new(seed ^ 0x6772_6964_5f6d_6978);
+    let colourings: Vec<Vec<bool>> = (0..GRID_COLOURINGS)
+        .map(|_| (0..a.len()).map(|_| rng.uniform() < 0.5).collect())
+        .collect();
+    let finest = cell_count(2.0 * s.big_r, s.p.cell_over_r * s.r_mean);
+    let mut last = (2, 0.0);
+    for n in (2..=finest.max(2)).rev() {
+        let g1 = Grid1 {
+            x0: -s.big_r,
+            dx: 2.0 * s.big_r / n as f64,
+            n,
+        };
+        let grid = Grid2 { a: g1, b: g1 };
+        let m = colourings
+            .iter()
+            .map(|c| entropy_mixing_index(&a, &b, &r, c, &grid, shape))
+            .sum::<f64>()
+            / GRID_COLOURINGS as f64;
+        last = (n, m);
+        if m >= s.p.grid_m_random_min {
+            break;
+        }
+    }
+    last
+}
+
+/// The flight detector (spec A.5): per particle (id order), the last sample
+/// time at which it had touched anything since the previous sample — from the
+/// force pass's touched flags, so a contact that begins and ends between two
+/// samples is never missed.
+pub(crate) struct FlightDetector {
+    last_contact: Vec<f64>,
+}
+
+impl FlightDetector {
+    pub(crate) fn new(particles: usize, t0: f64) -> Self {
+        FlightDetector {
+            last_contact: vec![t0; particles],
+        }
+    }
+    /// A sample at `time` with the flags since the previous sample.
+    pub(crate) fn record(&mut self, time: f64, touched: &[bool]) {
+        for (t, &hit) in self.last_contact.iter_mut().zip(touched) {
+            if hit {
+                *t = time;
+            }
+        }
+    }
+    /// Fraction of particles without a contact for at least `t_min` at `time`.
+    pub(crate) fn flying(&self, time: f64, t_min: f64) -> f64 {
+        let last = &self.last_contact;
+        last.iter().filter(|&&t| time - t >= t_min).count() as f64 / last.len().max(1) as f64
     }
 }
 
@@ -450,5 +524,96 @@ impl Stage for Simulate {
             3 => run_dim::<Dim3>(ctx, &s),
             d => Err(StageError::Failed(format!("dim must be 2 or 3, got {d}"))),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FlightDetector;
+    use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
+    use dem::driver::{Driver, Observer, Sample, Schedule};
+    use dem::{Dim, Dim3, ParticleInit, Plane, World, WorldConfig};
+    use nalgebra::Vector3;
+
+    /// Samples every `every` steps: the touched-flag detector (the kiln's)
+    /// and, for comparison, one fed with the contacts present at the sample.
+    struct Both {
+        every: u64,
+        touched: FlightDetector,
+        at_sample: FlightDetector,
+        t_min: f64,
+        flying_touched: Vec<f64>,
+        flying_at_sample: Vec<f64>,
+    }
+
+    impl Observer<Dim3> for Both {
+        fn schedule(&self) -> Schedule {
+            Schedule::every(self.every)
+        }
+        fn observe(&mut self, at: &mut Sample<'_, Dim3>) -> Result<(), dem::sink::SinkError> {
+            let flags = at.take_touched();
+            let w = at.world();
+            let now: Vec<bool> = w.contact_counts().iter().map(|&c| c > 0).collect();
+            self.touched.record(w.time(), &flags);
+            self.at_sample.record(w.time(), &now);
+            self.flying_touched.push(self.touched.flying(w.time(), self.t_min));
+            self.flying_at_sample.push(self.at_sample.flying(w.time(), self.t_min));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_bouncing_sphere_is_never_airborne_between_short_flights() {
+        // e = 0.9 on a plane: contacts of ≈ 20 steps, flights of 200–600
+        // steps, samples every 100 steps; the flight criterion (1,000 steps)
+        // is longer than every flight, so the sphere must never count as
+        // airborne
+        let r = 0.01;
+        let mat = Material {
+            density: 1000.0,
+            youngs_modulus: 1e8,
+            poisson_ratio: 0.3,
+        };
+        let m = 1000.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        let kn = 1e3;
+        let dt = std::f64::consts::PI / (kn / m).sqrt() / 20.0;
+        let mut t = PairTable::new(2);
+        let pp = PairParams::linear(kn, 0.3 * kn, 0.9, 0.5, TangentialDamping::FromKt);
+        t.set(0, 0, pp);
+        t.set(0, 1, pp);
+        let cfg = WorldConfig::<Dim3> {
+            dt,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            ..Default::default()
+        };
+        let mut w = World::new(cfg, t, vec![mat, mat]);
+        w.add_wall(Box::new(Plane::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0))), 1);
+        w.add_particle(ParticleInit {
+            id: 0,
+            position: Dim3::vec_from3([0.0, 0.0, r + 0.05]),
+            velocity: Vector3::zeros(),
+            omega: Vector3::zeros(),
+            radius: r,
+            species: 0,
+            tag: 0,
+        });
+        let mut both = Both {
+            every: 100,
+            touched: FlightDetector::new(1, 0.0),
+            at_sample: FlightDetector::new(1, 0.0),
+            t_min: 1000.0 * dt,
+            flying_touched: vec![],
+            flying_at_sample: vec![],
+        };
+        Driver::new().observe(&mut both).run(&mut w, Some(4000)).unwrap();
+        // from the first landing (≈ step 1,000) on, never airborne
+        assert!(both.flying_touched[12..].iter().all(|&f| f == 0.0), "{:?}", both.flying_touched);
+        // sampling only the contacts present at the sample steps (the old
+        // detector) misses the short contacts and calls the sphere airborne
+        assert!(
+            both.flying_at_sample[12..].iter().any(|&f| f > 0.0),
+            "the comparison detector should miss contacts: {:?}",
+            both.flying_at_sample
+        );
     }
 }

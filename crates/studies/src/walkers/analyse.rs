@@ -3,6 +3,7 @@
 use super::WalkerParams;
 use contract::walkers::diffusion;
 use pipeline::{Scope, Stage, StageContext, StageError};
+use store::frames::frame;
 use store::{Cell, TableWriter, read_table};
 
 /// D from the MSD of the frames: linear regression and an argmin fit.
@@ -29,14 +30,14 @@ impl Stage for Analyse {
         let input = ctx
             .inputs
             .iter()
-            .find(|i| i.name == "frames.parquet")
+            .find(|i| i.name == store::frames::FRAMES_FILE)
             .ok_or_else(|| StageError::Failed("no frames input".into()))?;
         let t = read_table(&input.path)?;
         let time = t
-            .f64("time")
+            .f64(frame::TIME.name)
             .ok_or_else(|| StageError::Failed("frames without time".into()))?;
         let x = t
-            .f64("x")
+            .f64(frame::X.name)
             .ok_or_else(|| StageError::Failed("frames without x".into()))?;
         let p = WalkerParams::read(ctx.params)?;
         let n = p.walkers as usize;
