@@ -2,6 +2,7 @@
 experiments:
   - experiments/walkers.yaml
   - experiments/kiln.yaml
+  - experiments/kiln_calibration.yaml
 profiles: [smoke, quick, paper]
 default_profile: quick
 report: report/

@@ -6,6 +6,14 @@ description: Longitudinal diffusion D, transverse mixing speed S and flow regime
 # type, unit, range, the paper's value or our CHOICE; `repro schema` lists
 # them). Every one is at its default here (the paper's values, spec §2);
 # `parameters:` would override a value for every task of this experiment.
+parameters:
+  # Regime thresholds frozen from the calibration experiment
+  # (experiments/kiln_calibration.yaml, quick profile, 2026-12-16: f_r = 0,
+  # f_c = 0.0759 % of particles in a cataract; rule f_r + (f_c − f_r)/3 and
+  # f_r + 2(f_c − f_r)/3). Caveat in the report: the cataracting reference
+  # cell was 85 % co-rotating at that scale.
+  regime_rolling_below: 0.000253
+  regime_cataracting_above: 0.000506
 grid:
   cartesian:
     dim: [3, 2]

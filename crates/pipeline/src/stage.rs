@@ -78,6 +78,12 @@ pub trait Stage: Send + Sync {
         &[]
     }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError>;
+    /// Estimated particle-steps of a task with these parameters (simulations;
+    /// `None`: negligible or unknown). `run --dry-run` turns it into a wall
+    /// time with the engine speed measured on this store.
+    fn particle_steps(&self, _params: &Params) -> Option<f64> {
+        None
+    }
 }
 
 /// A study: its declaration (name, parameters, result tables; see

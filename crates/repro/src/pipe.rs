@@ -211,12 +211,20 @@ fn run_plan(
     };
     if dry_run {
         let st = pipeline::status(plan, cache);
+        let rate = engine_rate(plan, cache);
         let mut would = 0;
-        for (s, ok) in st.iter().zip(&sel) {
+        let (mut total_steps, mut total_s) = (0.0, 0.0);
+        for (k, (s, ok)) in st.iter().zip(&sel).enumerate() {
             if *ok && (force || s.state != State::Fresh) {
                 would += 1;
+                let cost = plan.tasks[k].stage.particle_steps(&plan.tasks[k].params);
+                let est = cost.map_or(String::new(), |c| {
+                    total_steps += c;
+                    total_s += c / rate.0;
+                    format!(" ~{c:.2e} particle-steps, ~{}", duration(c / rate.0))
+                });
                 println!(
-                    "would run {} ({}: {})",
+                    "would run {} ({}: {}){est}",
                     s.id,
                     s.state.as_str(),
                     if s.reason.is_empty() {
@@ -226,6 +234,14 @@ fn run_plan(
                     }
                 );
             }
+        }
+        if total_steps > 0.0 {
+            println!(
+                "estimated {total_steps:.2e} particle-steps, ~{} at {:.2e} particle-steps/s ({}), run one task at a time",
+                duration(total_s),
+                rate.0,
+                rate.1
+            );
         }
         println!(
             "would_run={would} fresh={}",
@@ -280,6 +296,43 @@ fn run_plan(
         summary.ran, summary.cached, summary.failed
     );
     Ok(if summary.failed > 0 { 1 } else { 0 })
+}
+
+/// The engine speed for estimates: particle-steps per wall second of the
+/// simulations this store holds for the plan (their estimate over their
+/// measured wall time), else the figure measured in BENCHMARKS.md.
+fn engine_rate(plan: &pipeline::Plan, cache: &Cache) -> (f64, String) {
+    let (mut steps, mut wall) = (0.0, 0.0);
+    for t in &plan.tasks {
+        if let Some(c) = t.stage.particle_steps(&t.params) {
+            if let Some(w) = cache
+                .last(&t.id)
+                .and_then(|r| r.provenance["wall_seconds"].as_f64())
+                .filter(|w| *w > 0.0)
+            {
+                steps += c;
+                wall += w;
+            }
+        }
+    }
+    if wall > 0.0 {
+        (steps / wall, format!("measured on {wall:.0} s of this store's simulations"))
+    } else {
+        // kiln quick profile, 2026-12-16, 2 cores (BENCHMARKS.md)
+        (1.0e7, "no simulation run yet: the BENCHMARKS.md figure".into())
+    }
+}
+
+fn duration(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else if s < 172_800.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else {
+        format!("{:.1} days", s / 86_400.0)
+    }
 }
 
 pub fn status(file: &Path, profile: Option<String>, json: bool) -> Result<i32> {

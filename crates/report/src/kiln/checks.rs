@@ -172,15 +172,23 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     );
     // S decreasing with Fr and J
     for dim in [3u64, 2] {
+        // the mean over the seeds of a condition
         let at = |fr: f64, j: f64| {
-            runs.iter()
-                .find(|r| r.dim == dim && (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
+            let v: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.dim == dim && (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
                 .map(|r| r.get(summary::S.name))
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
-        let g = group(runs, dim);
-        let by_fr: Vec<f64> = g
-            .get(&30)
-            .map_or(vec![], |v| v.iter().map(|r| r.get(summary::S.name)).collect());
+        let mut frs: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.dim == dim && (r.j - 0.3).abs() < 1e-9)
+            .map(|r| r.fr)
+            .collect();
+        frs.sort_by(f64::total_cmp);
+        frs.dedup();
+        let by_fr: Vec<f64> = frs.iter().filter_map(|&fr| at(fr, 0.3)).collect();
         check(
             &format!("S decreases with Fr ({}, J 30 %)", dim_name(dim)),
             by_fr
@@ -259,7 +267,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
                 })
                 .collect();
             notes.push(format!(
-                "Fr = {fr} is not classified as pure {want} everywhere: the fraction of particles in a cataract (no contact for a free fall over R/2, our CHOICE) is {} against the spec's thresholds 0.3 % (rolling below) and 1 % (cataracting above), which were not calibrated on reference runs. A mixed regime still counts as agreeing with either neighbour in Tables 1–2 (spec A.6), not here.",
+                "Fr = {fr} is not classified as pure {want} everywhere: the fraction of particles in a cataract (no contact for a free fall over R/2, our CHOICE) is {} against the thresholds these results used (the parameters regime_rolling_below and regime_cataracting_above in the provenance; experiments/kiln.yaml freezes them from the calibration experiment). A mixed regime still counts as agreeing with either neighbour in Tables 1–2 (spec A.6), not here.",
                 fk.join(", ")
             ));
         }

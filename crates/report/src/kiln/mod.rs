@@ -161,6 +161,10 @@ pub(crate) fn section(input: &SectionInput) -> Section {
         s.blocks.push(Block::Table(tables::regime_table(&runs, dim)));
     }
     s.blocks.push(Block::Table(tables::fit_table(&runs)));
+    let used = s.provenance.as_ref().map_or(vec![], |p| p.parameters.clone());
+    if let Some(t) = tables::calibration_table(&runs, &used) {
+        s.blocks.push(Block::Table(t));
+    }
     let (checks, notes) = checks::trend_checks(results, &runs);
     s.blocks.push(Block::Table(checks));
     s.blocks.extend(notes.into_iter().map(Block::Text));

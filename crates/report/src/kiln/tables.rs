@@ -170,3 +170,42 @@ pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
     }));
     out
 }
+
+/// The regime calibration (spec A.5, issue #10), when this experiment ran the
+/// two reference cells of Fig. 4 (3D, J = 40 %, Fr = 0.25 rolling and 2.25
+/// cataracting): their fractions in a cataract f_r and f_c, and the thresholds
+/// of the rule fixed before the calibration ran, rolling below
+/// f_r + (f_c − f_r)/3 and cataracting above f_r + 2(f_c − f_r)/3, beside the
+/// thresholds these results used.
+pub(super) fn calibration_table(runs: &[Run], used: &[(String, String)]) -> Option<ReportTable> {
+    let mean_at = |fr: f64| {
+        let v: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.dim == 3 && (r.j - 0.4).abs() < 1e-9 && (r.fr - fr).abs() < 1e-9)
+            .map(|r| r.get(summary::CATARACT_FRACTION.name))
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let (f_r, f_c) = (mean_at(0.25)?, mean_at(2.25)?);
+    let corot = runs
+        .iter()
+        .find(|r| r.dim == 3 && (r.j - 0.4).abs() < 1e-9 && (r.fr - 2.25).abs() < 1e-9)
+        .map_or(f64::NAN, |r| r.get(summary::COROTATING_FRACTION.name));
+    let used = |k: &str| used.iter().find(|(n, _)| n == k).map_or("–".to_string(), |(_, v)| v.clone());
+    let pct = |x: f64| format!("{:.4} %", 100.0 * x);
+    Some(ReportTable {
+        id: "kiln-regime-calibration".into(),
+        caption: "Regime classifier calibrated on the two reference cells of Fig. 4 (3D, J = 40 %); rule fixed before the run: rolling below f_r + (f_c − f_r)/3, cataracting above f_r + 2(f_c − f_r)/3. The thresholds are then frozen in experiments/kiln.yaml.".into(),
+        header: ["quantity", "value"].map(String::from).to_vec(),
+        rows: vec![
+            vec!["f_r: in a cataract, Fr 0.25 (rolling reference)".into(), pct(f_r)],
+            vec!["f_c: in a cataract, Fr 2.25 (cataracting reference)".into(), pct(f_c)],
+            vec!["co-rotating at Fr 2.25".into(), format!("{:.1} %", 100.0 * corot)],
+            vec!["calibrated: rolling below".into(), pct(f_r + (f_c - f_r) / 3.0)],
+            vec!["calibrated: cataracting above".into(), pct(f_r + 2.0 * (f_c - f_r) / 3.0)],
+            vec!["this experiment used: rolling below".into(), used("regime_rolling_below")],
+            vec!["this experiment used: cataracting above".into(), used("regime_cataracting_above")],
+        ],
+        note: (f_c <= f_r).then(|| "f_c ≤ f_r: the references do not separate; no calibration".to_string()),
+    })
+}

@@ -513,6 +513,20 @@ impl Stage for Simulate {
     fn after(&self) -> &'static [&'static str] {
         &[]
     }
+    fn particle_steps(&self, params: &pipeline::Params) -> Option<f64> {
+        // N_p × (longest settling + rotation) / Δt, with Δt from the smallest
+        // radius of the distribution (an upper bound on the steps)
+        let s = setup(params).ok()?;
+        let p = &s.p;
+        let r_min = match SizeDistribution::kiln(s.r_mean, p.std_over_mean, p.max_over_min) {
+            SizeDistribution::TruncatedLognormal { r_min, .. } => r_min,
+            _ => s.r_mean,
+        };
+        let m_min = p.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
+        let dt = 2.0 * (m_min / 2.0 / s.kn).sqrt() / p.dt_factor;
+        let period = 2.0 * std::f64::consts::PI / s.omega;
+        Some(s.n_particles as f64 * (p.settle_max_time + p.revolutions * period) / dt)
+    }
     fn run(&self, ctx: &StageContext) -> Result<(), StageError> {
         let s = setup(ctx.params)?;
         let pool = rayon::ThreadPoolBuilder::new()
@@ -560,6 +574,40 @@ mod tests {
             self.flying_at_sample.push(self.at_sample.flying(w.time(), self.t_min));
             Ok(())
         }
+    }
+
+    #[test]
+    fn an_unsettled_bed_fails_with_the_criterion_and_the_value_reached() {
+        use pipeline::{Param, Stage, StageContext};
+        let mut p = super::KilnParams::defaults();
+        for (k, v) in [
+            ("R_over_r", Param::Float(8.0)),
+            ("kappa", Param::Float(5e3)),
+            ("dt_factor", Param::Float(5.0)),
+            ("settle_max_time", Param::Float(0.01)),
+        ] {
+            p.insert(k.into(), v);
+        }
+        let dir = std::env::temp_dir().join(format!("repro-unsettled-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let ctx = StageContext {
+            task_id: "kiln/test/simulate",
+            params: &p,
+            seed: 1,
+            inputs: &[],
+            out_dir: &dir,
+            threads: 1,
+            progress: &|_| {},
+        };
+        let e = super::Simulate.run(&ctx).unwrap_err().to_string();
+        assert!(
+            e.contains("did not settle within settle_max_time = 0.01 s") && e.contains("settle_ke <"),
+            "{e}"
+        );
+        // nothing was coloured or written as frames
+        assert!(!dir.join(store::frames::FRAMES_FILE).exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
