@@ -122,9 +122,10 @@ pub const FIT: TableDecl = TableDecl {
 };
 
 crate::table! {
-    /// Exponent β of D* ∝ Ω^β per (dim, J) over the Froude numbers run.
+    /// Exponent β of D* ∝ Ω^β per (dim, R/r̄, J) over the Froude numbers run.
     pub mod exponent = "dstar_exponent.parquet", "kiln_dstar_exponent" {
         DIM: "dim", U64, "";
+        R_OVER_R: "R_over_r", F64, "";
         J: "J", F64, "";
         POINTS: "points", U64, "";
         BETA: "beta", F64, "";

@@ -1,7 +1,7 @@
 //! The quick profile's trend checks (issue #4) on the kiln results, and for
 //! a check that fails, the paragraph that explains what we found.
 
-use super::{Run, by_task, col, dim_name, group};
+use super::{Run, by_task, col, dim_name, group, sweep, sweep_r};
 use crate::Results;
 use crate::table::{ReportTable, plus_minus, sig};
 use contract::kiln::{exponent, series, series_all, summary};
@@ -41,6 +41,15 @@ fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
     format!("{}–{}", sig(lo, 2), sig(hi, 2))
 }
 
+/// The same drum (R/r̄), filling, speed and seed: a 2D run and a 3D run that
+/// S_2D > S_3D may compare.
+fn same_condition(a: &Run, b: &Run) -> bool {
+    a.fr == b.fr
+        && a.j == b.j
+        && a.get(summary::R_OVER_R.name) == b.get(summary::R_OVER_R.name)
+        && a.get(summary::SEED.name) == b.get(summary::SEED.name)
+}
+
 /// "k of n conditions" where S of M/M_random in 2D exceeds S in 3D.
 fn pairs_random(runs: &[Run]) -> String {
     let pairs: Vec<(f64, f64)> = runs
@@ -48,7 +57,7 @@ fn pairs_random(runs: &[Run]) -> String {
         .filter(|r| r.dim == 3)
         .filter_map(|r3| {
             runs.iter()
-                .find(|r| r.dim == 2 && r.fr == r3.fr && r.j == r3.j)
+                .find(|r| r.dim == 2 && same_condition(r, r3))
                 .map(|r2| (r2.get(summary::S_VS_RANDOM.name), r3.get(summary::S.name)))
         })
         .collect();
@@ -86,8 +95,10 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
             col(&t, exponent::BETA_STDERR.name),
             col(&t, exponent::POINTS.name),
         );
+        let rr = col(&t, exponent::R_OVER_R.name);
+        let r3 = sweep_r(runs, 3);
         (0..t.rows())
-            .find(|&k| d[k] == 3.0 && (j[k] - 0.3).abs() < 1e-9)
+            .find(|&k| d[k] == 3.0 && rr[k] == r3 && (j[k] - 0.3).abs() < 1e-9)
             .map(|k| (b[k], e[k], n[k] as usize))
     });
     let interval = beta.map(|(b, e, n)| {
@@ -174,16 +185,14 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     for dim in [3u64, 2] {
         // the mean over the seeds of a condition
         let at = |fr: f64, j: f64| {
-            let v: Vec<f64> = runs
-                .iter()
-                .filter(|r| r.dim == dim && (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
+            let v: Vec<f64> = sweep(runs, dim)
+                .filter(|r| (r.fr - fr).abs() < 1e-9 && (r.j - j).abs() < 1e-9)
                 .map(|r| r.get(summary::S.name))
                 .collect();
             (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
-        let mut frs: Vec<f64> = runs
-            .iter()
-            .filter(|r| r.dim == dim && (r.j - 0.3).abs() < 1e-9)
+        let mut frs: Vec<f64> = sweep(runs, dim)
+            .filter(|r| (r.j - 0.3).abs() < 1e-9)
             .map(|r| r.fr)
             .collect();
         frs.sort_by(f64::total_cmp);
@@ -215,12 +224,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
         .filter(|r| r.dim == 3)
         .filter_map(|r3| {
             runs.iter()
-                .find(|r| {
-                    r.dim == 2
-                        && r.fr == r3.fr
-                        && r.j == r3.j
-                        && r.get(summary::R_OVER_R.name) == r3.get(summary::R_OVER_R.name)
-                })
+                .find(|r| r.dim == 2 && same_condition(r, r3))
                 .map(|r2| (r2.get(summary::S.name), r3.get(summary::S.name)))
         })
         .collect();

@@ -188,9 +188,31 @@ fn missing(what: &str, reason: String) -> Block {
 }
 
 /// The runs of `dim` by J (in %), each sorted by Fr.
+/// R/r̄ of the drum a dimension's sweep runs in: the one most of its runs
+/// have (a profile may add runs in another drum, e.g. the 3D slab at the 2D
+/// runs' R/r̄ for S_2D > S_3D; those stay out of the Fr and J sweeps).
+fn sweep_r(runs: &[Run], dim: u64) -> f64 {
+    let mut counts: Vec<(f64, usize)> = vec![];
+    for r in runs.iter().filter(|r| r.dim == dim) {
+        let rr = r.get(summary::R_OVER_R.name);
+        match counts.iter_mut().find(|(x, _)| *x == rr) {
+            Some(c) => c.1 += 1,
+            None => counts.push((rr, 1)),
+        }
+    }
+    counts.iter().max_by_key(|(_, n)| *n).map_or(f64::NAN, |(x, _)| *x)
+}
+
+/// The runs of a dimension's sweep (see [`sweep_r`]).
+fn sweep<'a>(runs: &'a [Run], dim: u64) -> impl Iterator<Item = &'a Run> {
+    let rr = sweep_r(runs, dim);
+    runs.iter()
+        .filter(move |r| r.dim == dim && r.get(summary::R_OVER_R.name) == rr)
+}
+
 fn group<'a>(runs: &'a [Run], dim: u64) -> BTreeMap<i64, Vec<&'a Run>> {
     let mut m: BTreeMap<i64, Vec<&Run>> = BTreeMap::new();
-    for r in runs.iter().filter(|r| r.dim == dim) {
+    for r in sweep(runs, dim) {
         m.entry((r.j * 100.0).round() as i64).or_default().push(r);
     }
     for v in m.values_mut() {

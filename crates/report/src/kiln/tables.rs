@@ -124,6 +124,7 @@ pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
     let mut rows = vec![];
     match results.table(exponent::TABLE.file) {
         Ok(t) => {
+            let rr = col(&t, exponent::R_OVER_R.name);
             let (dim, j, pts, beta, err) = (
                 col(&t, summary::DIM.name),
                 col(&t, summary::J.name),
@@ -134,16 +135,17 @@ pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
             for k in 0..t.rows() {
                 rows.push(vec![
                     format!(
-                        "ours, {} J {:.0} % ({} Fr values)",
+                        "ours, {} R/r̄ {} J {:.0} % ({} runs)",
                         dim_name(dim[k] as u64),
+                        rr[k],
                         j[k] * 100.0,
                         pts[k]
                     ),
                     plus_minus(beta[k], err[k]),
                     if (beta[k] - 1.0).abs() <= 0.3 {
-                        "within 1.0 ± 0.3 ✔".into()
+                        "within 1.0 ± 0.3".into()
                     } else {
-                        "outside 1.0 ± 0.3 ✘".into()
+                        "outside 1.0 ± 0.3".into()
                     },
                 ]);
             }
@@ -162,7 +164,7 @@ pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
         caption:
             "Exponent β of D* ∝ Ω^β: ours (least squares on log D* vs log Ω) and the literature"
                 .into(),
-        header: ["source", "β", "check (quick profile: 1.0 ± 0.3)"]
+        header: ["source", "β", "against the literature band 1.0 ± 0.3 (the quick check is in the checks table)"]
             .map(String::from)
             .to_vec(),
         rows,

@@ -108,20 +108,22 @@ impl Stage for Aggregate {
         // same, and the table stays bit-identical to the one published before
         // Ω was recorded (ln Ω and ln √Fr differ by a constant, not in their
         // rounding). Ω itself is in setup.parquet for whoever needs rad/s.
-        let mut series: std::collections::BTreeMap<(u64, u64), Vec<(f64, f64)>> =
+        // grouped by (dim, R/r̄, J): a drum of another size is another series
+        let mut series: std::collections::BTreeMap<(u64, u64, u64), Vec<(f64, f64)>> =
             std::collections::BTreeMap::new();
         for input in ctx.inputs.iter().filter(|i| i.name == FIT.file) {
             let t = read_table(&input.path)?;
             for row in 0..t.rows() {
                 w.push(&row_cells(&t, row, summary::TABLE.columns, &input.task)?)?;
-                if let (Some(dim), Some(j), Some(fr), Some(ds)) = (
+                if let (Some(dim), Some(rr), Some(j), Some(fr), Some(ds)) = (
                     t.f64(summary::DIM.name),
+                    t.f64(summary::R_OVER_R.name),
                     t.f64(summary::J.name),
                     t.f64(summary::FR.name),
                     t.f64(summary::D_STAR.name),
                 ) {
                     series
-                        .entry((dim[row] as u64, j[row].to_bits()))
+                        .entry((dim[row] as u64, rr[row].to_bits(), j[row].to_bits()))
                         .or_default()
                         .push((fr[row], ds[row]));
                 }
@@ -133,7 +135,7 @@ impl Stage for Aggregate {
             exponent::TABLE.schema(),
             &[],
         )?;
-        for ((dim, jbits), pts) in &series {
+        for ((dim, rbits, jbits), pts) in &series {
             let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|(_, d)| d.is_finite()).collect();
             // an exponent needs two drum speeds (replicates at one Fr give none)
             let mut speeds: Vec<u64> = pts.iter().map(|(fr, _)| fr.to_bits()).collect();
@@ -148,6 +150,7 @@ impl Stage for Aggregate {
                 .map_err(|x| StageError::Failed(x.to_string()))?;
             e.push(&[
                 Cell::U64(*dim),
+                Cell::F64(f64::from_bits(*rbits)),
                 Cell::F64(f64::from_bits(*jbits)),
                 Cell::U64(pts.len() as u64),
                 Cell::F64(beta),
