@@ -50,17 +50,22 @@ fn same_condition(a: &Run, b: &Run) -> bool {
         && a.get(summary::SEED.name) == b.get(summary::SEED.name)
 }
 
-/// "k of n conditions" where S of M/M_random in 2D exceeds S in 3D.
-fn pairs_random(runs: &[Run]) -> String {
-    let pairs: Vec<(f64, f64)> = runs
-        .iter()
+/// (2D value of `column_2d`, 3D S) for every 3D run with a 2D run of the
+/// same condition.
+fn pairs_2d_3d(runs: &[Run], column_2d: &str) -> Vec<(f64, f64)> {
+    runs.iter()
         .filter(|r| r.dim == 3)
         .filter_map(|r3| {
             runs.iter()
                 .find(|r| r.dim == 2 && same_condition(r, r3))
-                .map(|r2| (r2.get(summary::S_VS_RANDOM.name), r3.get(summary::S.name)))
+                .map(|r2| (r2.get(column_2d), r3.get(summary::S.name)))
         })
-        .collect();
+        .collect()
+}
+
+/// "k of n conditions" where S of M/M_random in 2D exceeds S in 3D.
+fn pairs_random(runs: &[Run]) -> String {
+    let pairs = pairs_2d_3d(runs, summary::S_VS_RANDOM.name);
     format!(
         "{} of {} conditions",
         pairs.iter().filter(|(a, b)| a > b).count(),
@@ -219,15 +224,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     }
     // S_2D > S_3D: a comparison at equal R/r̄, J and Fr (spec §6.3 revision);
     // a profile without such pairs cannot make it
-    let pairs: Vec<(f64, f64)> = runs
-        .iter()
-        .filter(|r| r.dim == 3)
-        .filter_map(|r3| {
-            runs.iter()
-                .find(|r| r.dim == 2 && same_condition(r, r3))
-                .map(|r2| (r2.get(summary::S.name), r3.get(summary::S.name)))
-        })
-        .collect();
+    let pairs = pairs_2d_3d(runs, summary::S.name);
     let wins = pairs.iter().filter(|(a, b)| a > b).count();
     let ok = check(
         "S_2D > S_3D (equal R/r̄, J, Fr)",
