@@ -276,8 +276,15 @@ fn schema_and_dag_commands() {
     let walkers = &w["properties"]["parameters"]["properties"]["walkers"];
     assert_eq!(walkers["type"], "integer");
     assert_eq!(walkers["minimum"], 1.0);
-    assert_eq!(w["properties"]["parameters"]["properties"]["D"]["type"], "number");
-    assert!(branches.iter().any(|b| b["properties"]["study"]["const"] == "rotary_kiln"));
+    assert_eq!(
+        w["properties"]["parameters"]["properties"]["D"]["type"],
+        "number"
+    );
+    assert!(
+        branches
+            .iter()
+            .any(|b| b["properties"]["study"]["const"] == "rotary_kiln")
+    );
     let o = repro(&d).args(["dag", "--format", "dot"]).output().unwrap();
     let dot = String::from_utf8_lossy(&o.stdout);
     assert!(

@@ -153,7 +153,10 @@ fn code_changes_rerun_exactly_the_stages_they_implement() {
         analyses,
         "{table:?}"
     );
-    assert!(table.iter().any(|id| id.ends_with("/aggregate")), "{table:?}");
+    assert!(
+        table.iter().any(|id| id.ends_with("/aggregate")),
+        "{table:?}"
+    );
 
     // a comment in the engine, a doc comment in the study and the README: nothing runs
     edit(

@@ -314,7 +314,10 @@ mod tests {
         // a bed that starts mixing half a revolution late
         let (l, d, n0) = (1.0, 2e-3, 0.5);
         let n: Vec<f64> = (0..=40).map(|k| k as f64).collect();
-        let c: Vec<f64> = n.iter().map(|&n| theory_mean((n - n0).max(0.0), d, l)).collect();
+        let c: Vec<f64> = n
+            .iter()
+            .map(|&n| theory_mean((n - n0).max(0.0), d, l))
+            .collect();
         let (f, n0_fit) = diffusion_eq7_free_origin(&n, &c, l, 0.1, 1.0, (-2.0, 2.0)).unwrap();
         assert!((f.value - d).abs() < 1e-3 * d, "{f:?}");
         assert!((n0_fit - n0).abs() < 1e-3, "{n0_fit}");

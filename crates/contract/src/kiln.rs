@@ -189,11 +189,17 @@ mod tests {
 
     #[test]
     fn gathered_tables_start_with_the_run_identity() {
-        for t in [&series_all::TABLE, &profiles_all::TABLE, &velocity_field_all::TABLE] {
+        for t in [
+            &series_all::TABLE,
+            &profiles_all::TABLE,
+            &velocity_field_all::TABLE,
+        ] {
             assert_eq!(&t.names()[..4], ["task", "dim", "Fr", "J"]);
         }
-        assert_eq!(series_all::TABLE.columns.len(), 4 + series::TABLE.columns.len());
-        
+        assert_eq!(
+            series_all::TABLE.columns.len(),
+            4 + series::TABLE.columns.len()
+        );
     }
 
     #[test]

@@ -409,14 +409,22 @@ mod tests {
         assert_eq!(n.check(&Value::Int(3)), Ok(Value::Int(3)));
         let e = n.check(&Value::Float(500.5)).unwrap_err();
         assert!(e.contains("integer") && e.contains("500.5"), "{e}");
-        assert!(n.check(&Value::Int(0)).unwrap_err().contains("out of range"));
+        assert!(
+            n.check(&Value::Int(0))
+                .unwrap_err()
+                .contains("out of range")
+        );
         let x = &P::DECLS[1];
         assert_eq!(x.check(&Value::Int(1)), Ok(Value::Float(1.0)));
         assert!(x.check(&Value::Float(1.5)).is_err());
         assert!(x.check(&Value::Str("y".into())).is_err());
         assert!(x.check(&Value::Float(f64::NAN)).is_err());
         let m = &P::DECLS[2];
-        assert!(m.check(&Value::Str("c".into())).unwrap_err().contains("a, b"));
+        assert!(
+            m.check(&Value::Str("c".into()))
+                .unwrap_err()
+                .contains("a, b")
+        );
         assert_eq!(m.origin, Origin::Choice);
         assert_eq!(x.origin, Origin::Paper);
     }
@@ -424,7 +432,14 @@ mod tests {
     #[test]
     fn read_defaults_and_mismatch() {
         let p = P::read(&P::defaults()).unwrap();
-        assert_eq!(p, P { n: 4, x: 0.5, mode: "a".into() });
+        assert_eq!(
+            p,
+            P {
+                n: 4,
+                x: 0.5,
+                mode: "a".into()
+            }
+        );
         let mut bad = P::defaults();
         bad.insert("x".into(), Value::Str("no".into()));
         assert_eq!(P::read(&bad).unwrap_err().name, "x");

@@ -301,11 +301,19 @@ pub enum LockError {
     #[error(
         "the store is locked by process {pid} on this host ({host}), another `repro` run; wait for it to finish (lock file {path})"
     )]
-    Held { path: String, pid: u32, host: String },
+    Held {
+        path: String,
+        pid: u32,
+        host: String,
+    },
     #[error(
         "the store is locked by process {pid} on host {host}; if no `repro` runs there any more, remove {path}"
     )]
-    OtherHost { path: String, pid: u32, host: String },
+    OtherHost {
+        path: String,
+        pid: u32,
+        host: String,
+    },
     #[error("lock file {path}: {message}")]
     Unusable { path: String, message: String },
 }

@@ -53,7 +53,11 @@ fn root_of(cache: &Cache) -> &Path {
 /// are under `results/` (each table and its provenance), keyed by their path
 /// under the workspace. A file that is not there is simply not an input (the
 /// report says what is missing).
-pub fn finale_inputs(task: &Task, plan: &Plan, root: &Path) -> (BTreeMap<String, String>, Vec<Input>) {
+pub fn finale_inputs(
+    task: &Task,
+    plan: &Plan,
+    root: &Path,
+) -> (BTreeMap<String, String>, Vec<Input>) {
     let mut keys = BTreeMap::new();
     let mut inputs = vec![];
     for &d in &task.deps {
@@ -134,7 +138,8 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
     let mut out = vec![];
     for (k, t) in plan.tasks.iter().enumerate() {
         let last = cache.last(&t.id);
-        let (state, reason, key, parts) = match key_inputs(plan, k, cache, |d| outputs[d].as_ref()) {
+        let (state, reason, key, parts) = match key_inputs(plan, k, cache, |d| outputs[d].as_ref())
+        {
             Err(up) => {
                 let st = if last.is_some() {
                     State::Stale

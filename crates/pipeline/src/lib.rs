@@ -3,11 +3,11 @@
 //! and [`stage::Stage`].
 
 pub mod cache;
+pub mod error;
 pub mod exec;
 pub mod maintain;
-pub mod error;
-pub mod runner;
 pub mod plan;
+pub mod runner;
 pub mod schema;
 pub mod spec;
 pub mod stage;

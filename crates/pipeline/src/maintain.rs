@@ -146,7 +146,11 @@ pub fn gc(cache: &Cache, plans: &[Plan]) -> Result<GcReport, PipelineError> {
     }
     let tasks = cache.dir.join("tasks");
     for e in std::fs::read_dir(&tasks).map_err(io(&tasks))?.flatten() {
-        let name = e.file_name().to_string_lossy().trim_end_matches(".json").to_string();
+        let name = e
+            .file_name()
+            .to_string_lossy()
+            .trim_end_matches(".json")
+            .to_string();
         if !live_keys.contains(&name) {
             std::fs::remove_file(e.path()).map_err(io(&e.path()))?;
             rep.removed_records += 1;

@@ -261,7 +261,10 @@ impl Plan<'_> {
     pub fn dot(&self) -> String {
         let mut s = String::from("digraph repro {\n  rankdir=LR;\n");
         for (k, t) in self.tasks.iter().enumerate() {
-            s.push_str(&format!("  t{k} [label=\"{}\"];\n", t.id.replace('\\', "\\\\").replace('"', "\\\"")));
+            s.push_str(&format!(
+                "  t{k} [label=\"{}\"];\n",
+                t.id.replace('\\', "\\\\").replace('"', "\\\"")
+            ));
         }
         for (k, t) in self.tasks.iter().enumerate() {
             for d in &t.deps {

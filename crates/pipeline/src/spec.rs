@@ -234,7 +234,10 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
                             p.node(
                                 it,
                                 &format!("{kp}[{i}]"),
-                                format!("{} is listed twice (two tasks would share an id)", x.canonical()),
+                                format!(
+                                    "{} is listed twice (two tasks would share an id)",
+                                    x.canonical()
+                                ),
                             );
                         }
                         vals.push(x);
@@ -269,13 +272,17 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
     // zipped points must differ (two equal points would give two tasks one id)
     let nzip = g.zip.first().map_or(0, |z| z.1.len());
     if g.zip.iter().all(|(_, v)| v.len() == nzip) {
-        let point = |i: usize| -> Vec<String> { g.zip.iter().map(|(_, v)| v[i].canonical()).collect() };
+        let point =
+            |i: usize| -> Vec<String> { g.zip.iter().map(|(_, v)| v[i].canonical()).collect() };
         for i in 0..nzip {
             if let Some(j) = (0..i).find(|&j| point(j) == point(i)) {
                 p.node(
                     m.get("zip").unwrap_or(n),
                     &format!("{path}.zip"),
-                    format!("points {j} and {i} are equal ({}): two tasks would share an id", point(i).join(", ")),
+                    format!(
+                        "points {j} and {i} are equal ({}): two tasks would share an id",
+                        point(i).join(", ")
+                    ),
                 );
             }
         }
@@ -387,10 +394,8 @@ fn load_experiment(
         None => String::new(),
     };
     let description = m.str_opt("description", &mut p).unwrap_or("").to_string();
-    let decl: Option<&'static StudyDecl> = studies
-        .iter()
-        .find(|s| s.name() == study)
-        .map(|s| s.decl());
+    let decl: Option<&'static StudyDecl> =
+        studies.iter().find(|s| s.name() == study).map(|s| s.decl());
     let mut params: Params = decl
         .map(|d| {
             d.params
@@ -454,8 +459,7 @@ fn load_experiment(
                             continue;
                         }
                         let path = format!("{kp}.{}", pk.name);
-                        let Ok(d) = declared(decl, &pk.name, pk.line, pk.col, &path, &mut p)
-                        else {
+                        let Ok(d) = declared(decl, &pk.name, pk.line, pk.col, &path, &mut p) else {
                             continue;
                         };
                         if let Some(x) = checked_value(d, pv, &path, &mut p) {

@@ -116,7 +116,11 @@ fn setup(dir: &std::path::Path, xs: &str) -> std::path::PathBuf {
         "experiments: [experiments/e.yaml]\ndefault_profile: quick\n",
     )
     .unwrap();
-    std::fs::write(dir.join("experiments/e.yaml"), format!("name: e\nstudy: fake\nparameters:\n  x: 0\ngrid:\n  cartesian:\n    x: [{xs}]\n")).unwrap();
+    std::fs::write(
+        dir.join("experiments/e.yaml"),
+        format!("name: e\nstudy: fake\nparameters:\n  x: 0\ngrid:\n  cartesian:\n    x: [{xs}]\n"),
+    )
+    .unwrap();
     dir.join("pipeline.yaml")
 }
 

@@ -16,7 +16,10 @@ fn a_free_store_is_locked_and_released() {
     let l = Lock::acquire(&c).unwrap();
     assert!(l.notice.is_none());
     let text = std::fs::read_to_string(c.dir.join("lock")).unwrap();
-    assert_eq!(text.trim(), format!("{} {}", std::process::id(), hostname()));
+    assert_eq!(
+        text.trim(),
+        format!("{} {}", std::process::id(), hostname())
+    );
     drop(l);
     assert!(!c.dir.join("lock").exists());
     let _ = std::fs::remove_dir_all(&d);
@@ -26,10 +29,17 @@ fn a_free_store_is_locked_and_released() {
 fn a_live_holder_on_this_host_is_named() {
     let (d, c) = store("live");
     // this very process is alive
-    std::fs::write(c.dir.join("lock"), format!("{} {}\n", std::process::id(), hostname())).unwrap();
+    std::fs::write(
+        c.dir.join("lock"),
+        format!("{} {}\n", std::process::id(), hostname()),
+    )
+    .unwrap();
     match Lock::acquire(&c) {
         Err(e @ LockError::Held { .. }) => {
-            assert!(e.to_string().contains(&std::process::id().to_string()), "{e}")
+            assert!(
+                e.to_string().contains(&std::process::id().to_string()),
+                "{e}"
+            )
         }
         other => panic!("{:?}", other.map(|_| ())),
     }
@@ -43,7 +53,10 @@ fn another_hosts_lock_names_the_host_and_the_file() {
     let e = Lock::acquire(&c).map(|_| ()).unwrap_err();
     let msg = e.to_string();
     assert!(matches!(e, LockError::OtherHost { .. }), "{msg}");
-    assert!(msg.contains("node17.cluster") && msg.contains("remove") && msg.contains("lock"), "{msg}");
+    assert!(
+        msg.contains("node17.cluster") && msg.contains("remove") && msg.contains("lock"),
+        "{msg}"
+    );
     assert!(c.dir.join("lock").exists(), "not taken over");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -59,9 +72,15 @@ fn dead_empty_or_garbage_locks_are_taken_over_with_a_notice() {
         let (d, c) = store(name);
         std::fs::write(c.dir.join("lock"), text).unwrap();
         let l = Lock::acquire(&c).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(l.notice.as_deref().is_some_and(|n| n.contains("took over")), "{name}");
+        assert!(
+            l.notice.as_deref().is_some_and(|n| n.contains("took over")),
+            "{name}"
+        );
         let now = std::fs::read_to_string(c.dir.join("lock")).unwrap();
-        assert!(now.starts_with(&std::process::id().to_string()), "{name}: {now}");
+        assert!(
+            now.starts_with(&std::process::id().to_string()),
+            "{name}: {now}"
+        );
         drop(l);
         let _ = std::fs::remove_dir_all(&d);
     }

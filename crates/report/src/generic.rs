@@ -60,7 +60,11 @@ pub fn section(input: &SectionInput) -> Section {
             .collect();
         s.blocks.push(Block::Table(ReportTable {
             id: format!("{}-{}", input.experiment, decl.name),
-            caption: format!("{}: {}", input.results.path(decl.file), decl.description.trim()),
+            caption: format!(
+                "{}: {}",
+                input.results.path(decl.file),
+                decl.description.trim()
+            ),
             header,
             rows,
             note: (t.rows() > MAX_ROWS).then(|| format!("first {MAX_ROWS} of {} rows", t.rows())),

@@ -316,10 +316,16 @@ fn engine_rate(plan: &pipeline::Plan, cache: &Cache) -> (f64, String) {
         }
     }
     if wall > 0.0 {
-        (steps / wall, format!("measured on {wall:.0} s of this store's simulations"))
+        (
+            steps / wall,
+            format!("measured on {wall:.0} s of this store's simulations"),
+        )
     } else {
         // kiln quick profile, 2026-12-16, 2 cores (BENCHMARKS.md)
-        (1.0e7, "no simulation run yet: the BENCHMARKS.md figure".into())
+        (
+            1.0e7,
+            "no simulation run yet: the BENCHMARKS.md figure".into(),
+        )
     }
 }
 
@@ -425,11 +431,18 @@ fn why_report(file: &Path) -> Option<i32> {
         .iter()
         .filter(|(rel, _)| shown == **rel || shown.ends_with(&format!("/{rel}")))
         .max_by_key(|(rel, _)| rel.len())?;
-    println!("{} was produced by task {} (as {rel})", file.display(), rec.id);
+    println!(
+        "{} was produced by task {} (as {rel})",
+        file.display(),
+        rec.id
+    );
     println!("  content hash {h}");
     let now = store::hash_file(file).ok();
     if now.as_deref() != Some(h.as_str()) {
-        println!("  (the file now holds {}: it was changed after the run)", now.unwrap_or_else(|| "nothing".into()));
+        println!(
+            "  (the file now holds {}: it was changed after the run)",
+            now.unwrap_or_else(|| "nothing".into())
+        );
     }
     println!("  code         {}", rec.parts.code);
     for (k, h) in &rec.parts.inputs {
@@ -494,7 +507,11 @@ pub fn verify(file: &Path, profile: Option<String>, rerun: usize) -> Result<i32>
     with_plan(file, profile, |_, plan, cache| {
         let (n, bad) = pipeline::maintain::corrupt_objects(cache)?;
         for c in &bad {
-            println!("CORRUPT {} (content hash {})", c.path.display(), c.content_hash);
+            println!(
+                "CORRUPT {} (content hash {})",
+                c.path.display(),
+                c.content_hash
+            );
         }
         println!("objects={n} corrupt={}", bad.len());
         let mut nondet = 0;

@@ -124,7 +124,10 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         },
     )
     .map_err(|e| anyhow::anyhow!("report: {e}"))?;
-    let dest = plan.finale_dir.clone().unwrap_or_else(|| root.join("report"));
+    let dest = plan
+        .finale_dir
+        .clone()
+        .unwrap_or_else(|| root.join("report"));
     let index = dest.join("index.html");
     let index = index.canonicalize().unwrap_or(index);
     if open {

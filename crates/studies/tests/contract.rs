@@ -107,8 +107,16 @@ fn a_study_added_through_the_contract_is_checked_run_and_reported() {
         text.contains("tiny.yaml:4:10: `parameters.count`: `count` is an integer parameter, got a float (500.5)"),
         "{text}"
     );
-    assert!(text.contains("`profiles.smoke.speed`: `speed` = -1.0 is out of range"), "{text}");
-    assert!(text.contains("`profiles.smoke.cuont`: unknown parameter of study `tiny`; did you mean `count`?"), "{text}");
+    assert!(
+        text.contains("`profiles.smoke.speed`: `speed` = -1.0 is out of range"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "`profiles.smoke.cuont`: unknown parameter of study `tiny`; did you mean `count`?"
+        ),
+        "{text}"
+    );
     assert_eq!(e.count(), 3, "{text}");
 
     // a correct one runs and publishes its declared table
@@ -135,7 +143,13 @@ fn a_study_added_through_the_contract_is_checked_run_and_reported() {
     // from its declared table
     let exps: Vec<Vec<String>> = registry
         .iter()
-        .map(|s| if s.name() == "tiny" { vec!["t".to_string()] } else { vec![] })
+        .map(|s| {
+            if s.name() == "tiny" {
+                vec!["t".to_string()]
+            } else {
+                vec![]
+            }
+        })
         .collect();
     let entries: Vec<report::StudyEntry> = registry
         .iter()

@@ -18,7 +18,11 @@ fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
         return "–".into();
     };
     let rows = by_task(&t);
-    let (n, m, mr) = (col(&t, series::N.name), col(&t, series::M.name), col(&t, series::M_OVER_M_RANDOM.name));
+    let (n, m, mr) = (
+        col(&t, series::N.name),
+        col(&t, series::M.name),
+        col(&t, series::M_OVER_M_RANDOM.name),
+    );
     let means: Vec<f64> = runs
         .iter()
         .filter(|r| r.dim == dim)
@@ -114,7 +118,12 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
         "D* ∝ Ω^β: the 95 % interval of β contains 1 (3D, J 30 %)",
         match (beta, interval) {
             (Some((b, e, _)), Some((lo, hi, n))) => {
-                format!("β = {} from {n} runs, 95 %: [{}, {}]", plus_minus(b, e), sig(lo, 3), sig(hi, 3))
+                format!(
+                    "β = {} from {n} runs, 95 %: [{}, {}]",
+                    plus_minus(b, e),
+                    sig(lo, 3),
+                    sig(hi, 3)
+                )
             }
             _ => "–".into(),
         },
@@ -124,7 +133,9 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     );
     let g = group(runs, 3);
     let d30: Vec<(f64, f64)> = g.get(&30).map_or(vec![], |v| {
-        v.iter().map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name))).collect()
+        v.iter()
+            .map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name)))
+            .collect()
     });
     // mean over seeds per Fr
     let mut per_fr: Vec<(f64, f64, usize)> = vec![];
@@ -149,8 +160,16 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
         } else {
             format!(
                 "D/r̄² {} at Fr {}: max/min = {}",
-                means.iter().map(|d| sig(*d, 3)).collect::<Vec<_>>().join(", "),
-                per_fr.iter().map(|(f, _, _)| format!("{f:.2}")).collect::<Vec<_>>().join(", "),
+                means
+                    .iter()
+                    .map(|d| sig(*d, 3))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                per_fr
+                    .iter()
+                    .map(|(f, _, _)| format!("{f:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 sig(dmax / dmin, 3)
             )
         },
@@ -289,9 +308,9 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
 /// (table for 1–30; 1.96 beyond); NaN for 0.
 fn student_t95(dof: usize) -> f64 {
     const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     match dof {
         0 => f64::NAN,

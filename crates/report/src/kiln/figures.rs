@@ -129,7 +129,10 @@ pub(super) fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
         })
         .collect();
     if series.is_empty() {
-        return missing(what, format!("no 3D run in {}", results.path(series_all::TABLE.file)));
+        return missing(
+            what,
+            format!("no 3D run in {}", results.path(series_all::TABLE.file)),
+        );
     }
     let n_max = n
         .iter()
@@ -240,12 +243,16 @@ pub(super) fn d_figure(runs: &[Run]) -> Block {
     for (j, rs) in &g {
         a.push(Series::ours(
             format!("ours J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get(summary::D_OVER_R2_EQ7.name))).collect(),
+            rs.iter()
+                .map(|r| (r.fr, r.get(summary::D_OVER_R2_EQ7.name)))
+                .collect(),
             Mark::LinePoints,
         ));
         b.push(Series::ours(
             format!("ours J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name))).collect(),
+            rs.iter()
+                .map(|r| (r.fr, r.get(summary::D_OVER_SMALL_R2.name)))
+                .collect(),
             Mark::LinePoints,
         ));
     }
@@ -343,7 +350,11 @@ pub(super) fn m_figure(results: &Results, runs: &[Run]) -> Block {
         Err(r) => return missing(what, r),
     };
     let rows = by_task(&t);
-    let (n, m, mr) = (col(&t, series::N.name), col(&t, series::M.name), col(&t, series::M_OVER_M_RANDOM.name));
+    let (n, m, mr) = (
+        col(&t, series::N.name),
+        col(&t, series::M.name),
+        col(&t, series::M_OVER_M_RANDOM.name),
+    );
     let mut panels = vec![];
     for dim in [3, 2] {
         let Some(run) = reference_run(runs, dim) else {
@@ -388,7 +399,10 @@ pub(super) fn m_figure(results: &Results, runs: &[Run]) -> Block {
                 Series::ours(
                     format!(
                         "fit of M / M_random, S = {}",
-                        plus_minus(run.get(summary::S_VS_RANDOM.name), run.get(summary::S_VS_RANDOM_STDERR.name))
+                        plus_minus(
+                            run.get(summary::S_VS_RANDOM.name),
+                            run.get(summary::S_VS_RANDOM_STDERR.name)
+                        )
                     ),
                     fit(run.get(summary::S_VS_RANDOM.name)),
                     Mark::Dashed,
@@ -432,7 +446,9 @@ pub(super) fn s_figure(runs: &[Run], dim: u64) -> Block {
     for (j, rs) in &g {
         series.push(Series::ours(
             format!("ours S of M/M_random, J {j} %"),
-            rs.iter().map(|r| (r.fr, r.get(summary::S_VS_RANDOM.name))).collect(),
+            rs.iter()
+                .map(|r| (r.fr, r.get(summary::S_VS_RANDOM.name)))
+                .collect(),
             Mark::Dashed,
         ));
     }

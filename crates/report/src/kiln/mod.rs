@@ -48,14 +48,21 @@ fn run_of(task: &str) -> &str {
 fn runs(t: &Table, setup: Option<&Table>) -> Vec<Run> {
     let mut omega_of = BTreeMap::new();
     if let Some(st) = setup {
-        if let (Some(tasks), Some(om)) = (st.strings(summary::TASK.name), st.f64(setup::OMEGA.name)) {
+        if let (Some(tasks), Some(om)) = (st.strings(summary::TASK.name), st.f64(setup::OMEGA.name))
+        {
             for (task, o) in tasks.iter().zip(om) {
                 omega_of.insert(run_of(task).to_string(), o);
             }
         }
     }
-    let tasks = t.strings(summary::TASK.name).map(|s| s.to_vec()).unwrap_or_default();
-    let regimes = t.strings(summary::REGIME.name).map(|s| s.to_vec()).unwrap_or_default();
+    let tasks = t
+        .strings(summary::TASK.name)
+        .map(|s| s.to_vec())
+        .unwrap_or_default();
+    let regimes = t
+        .strings(summary::REGIME.name)
+        .map(|s| s.to_vec())
+        .unwrap_or_default();
     let mut cols = BTreeMap::new();
     for name in &t.order {
         if let Some(v) = t.f64(name) {
@@ -158,10 +165,14 @@ pub(crate) fn section(input: &SectionInput) -> Section {
         s.blocks.push(figures::s_figure(&runs, dim));
     }
     for dim in [3, 2] {
-        s.blocks.push(Block::Table(tables::regime_table(&runs, dim)));
+        s.blocks
+            .push(Block::Table(tables::regime_table(&runs, dim)));
     }
     s.blocks.push(Block::Table(tables::fit_table(&runs)));
-    let used = s.provenance.as_ref().map_or(vec![], |p| p.parameters.clone());
+    let used = s
+        .provenance
+        .as_ref()
+        .map_or(vec![], |p| p.parameters.clone());
     if let Some(t) = tables::calibration_table(&runs, &used) {
         s.blocks.push(Block::Table(t));
     }
@@ -200,7 +211,10 @@ fn sweep_r(runs: &[Run], dim: u64) -> f64 {
             None => counts.push((rr, 1)),
         }
     }
-    counts.iter().max_by_key(|(_, n)| *n).map_or(f64::NAN, |(x, _)| *x)
+    counts
+        .iter()
+        .max_by_key(|(_, n)| *n)
+        .map_or(f64::NAN, |(x, _)| *x)
 }
 
 /// The runs of a dimension's sweep (see [`sweep_r`]).

@@ -86,7 +86,10 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
                 format!("{:.2}", r.fr),
                 format!("{:.0} %", r.j * 100.0),
                 format!("{}", r.get(summary::N_P.name)),
-                plus_minus(r.get(summary::D_OVER_R2.name), r.get(summary::D_OVER_R2_STDERR.name)),
+                plus_minus(
+                    r.get(summary::D_OVER_R2.name),
+                    r.get(summary::D_OVER_R2_STDERR.name),
+                ),
                 sig(r.get(summary::D_OVER_R2_EQ7.name), 3),
                 sig(r.get(summary::D_OVER_SMALL_R2.name), 3),
                 sig(r.get(summary::D_STAR.name), 3),
@@ -99,7 +102,10 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
                     r.get(summary::GRID_CELLS.name),
                     sig(r.get(summary::M_RANDOM.name), 3)
                 ),
-                plus_minus(r.get(summary::S_VS_RANDOM.name), r.get(summary::S_VS_RANDOM_STDERR.name)),
+                plus_minus(
+                    r.get(summary::S_VS_RANDOM.name),
+                    r.get(summary::S_VS_RANDOM_STDERR.name),
+                ),
                 sig(r.get(summary::D_EQ7_N0.name), 2),
                 sig(r.get(summary::SLIP_RATIO.name), 2),
                 format!("{:.1} %", 100.0 * r.get(summary::AIRBORNE_FRACTION.name)),
@@ -164,9 +170,13 @@ pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
         caption:
             "Exponent β of D* ∝ Ω^β: ours (least squares on log D* vs log Ω) and the literature"
                 .into(),
-        header: ["source", "β", "against the literature band 1.0 ± 0.3 (the quick check is in the checks table)"]
-            .map(String::from)
-            .to_vec(),
+        header: [
+            "source",
+            "β",
+            "against the literature band 1.0 ± 0.3 (the quick check is in the checks table)",
+        ]
+        .map(String::from)
+        .to_vec(),
         rows,
         note: None,
     }));
@@ -193,7 +203,11 @@ pub(super) fn calibration_table(runs: &[Run], used: &[(String, String)]) -> Opti
         .iter()
         .find(|r| r.dim == 3 && (r.j - 0.4).abs() < 1e-9 && (r.fr - 2.25).abs() < 1e-9)
         .map_or(f64::NAN, |r| r.get(summary::COROTATING_FRACTION.name));
-    let used = |k: &str| used.iter().find(|(n, _)| n == k).map_or("–".to_string(), |(_, v)| v.clone());
+    let used = |k: &str| {
+        used.iter()
+            .find(|(n, _)| n == k)
+            .map_or("–".to_string(), |(_, v)| v.clone())
+    };
     let pct = |x: f64| format!("{:.4} %", 100.0 * x);
     Some(ReportTable {
         id: "kiln-regime-calibration".into(),

@@ -7,7 +7,7 @@ use contract::kiln::{
     velocity_field, velocity_field_all,
 };
 use pipeline::{Input, Scope, Stage, StageContext, StageError};
-use store::{Cell, Column, ColType, ColumnData, Table, TableWriter, read_table};
+use store::{Cell, ColType, Column, ColumnData, Table, TableWriter, read_table};
 
 /// Gathers the per-run tables into `results/<experiment>/`: the summary (one
 /// row per run), the D* exponent per (dim, J), and the series, profiles and

@@ -2,12 +2,11 @@
 //! velocity field of one run, from its frames and recorded setup.
 
 use super::KilnParams;
-use contract::kiln::{FIT, frame_stats, profiles, series, setup, velocity_field};
 use analysis::mixing::{
     Grid1, Grid2, Shape, cell_count, concentration_profile, diffusion_eq7_free_origin,
-    diffusion_linear, entropy_mixing_index, mean_concentration, mixing_speed_from,
-    theory_profile,
+    diffusion_linear, entropy_mixing_index, mean_concentration, mixing_speed_from, theory_profile,
 };
+use contract::kiln::{FIT, frame_stats, profiles, series, setup, velocity_field};
 use pipeline::{Scope, Stage, StageContext, StageError};
 use store::frames::frame;
 use store::{Cell, TableWriter, read_table};
@@ -342,7 +341,8 @@ impl Stage for Analyse {
         }
         vw.finish()?;
         // M = 1 − (1 − M₀) e^(−S n) with the measured M₀ (spec A.7)
-        let sf = mixing_speed_from(&ns, &ms, ms.first().copied().unwrap_or(0.0), 20.0).map_err(fail)?;
+        let sf =
+            mixing_speed_from(&ns, &ms, ms.first().copied().unwrap_or(0.0), 20.0).map_err(fail)?;
         let sfn = mixing_speed_from(&ns, &mns, mns.first().copied().unwrap_or(0.0), 20.0)
             .map_err(fail)?;
         let slip_ratio = if orbit_n > 0 {

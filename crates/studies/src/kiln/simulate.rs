@@ -1,11 +1,11 @@
 //! The kiln's simulate stage: fill, settle and colour the bed, rotate the drum, write frames, per-frame regime indicators and the recorded setup.
+use super::KilnParams;
+use contract::kiln::{frame_stats, setup as setup_table};
 use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
 use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle};
 use dem::{
     Cylinder, Dim, Dim2, Dim3, ParticleInit, Plane, SurfaceMotion, Vector, World, WorldConfig,
 };
-use super::KilnParams;
-use contract::kiln::{frame_stats, setup as setup_table};
 use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{ParticleRow, SimWriter};
 
@@ -440,7 +440,11 @@ pub(crate) fn transverse<D: Dim>(w: &World<D>) -> (Vec<f64>, Vec<f64>, Vec<f64>)
 fn choose_grid<D: Dim>(w: &World<D>, s: &Setup, seed: u64) -> (usize, f64) {
     use analysis::mixing::{Grid1, Grid2, Shape, cell_count, entropy_mixing_index};
     let (a, b, r) = transverse(w);
-    let shape = if D::D == 3 { Shape::Sphere } else { Shape::Disk };
+    let shape = if D::D == 3 {
+        Shape::Sphere
+    } else {
+        Shape::Disk
+    };
     let mut rng = dem::rng::Rng::new(seed ^ 0x6772_6964_5f6d_6978);
     let colourings: Vec<Vec<bool>> = (0..GRID_COLOURINGS)
         .map(|_| (0..a.len()).map(|_| rng.uniform() < 0.5).collect())
@@ -570,8 +574,10 @@ mod tests {
             let now: Vec<bool> = w.contact_counts().iter().map(|&c| c > 0).collect();
             self.touched.record(w.time(), &flags);
             self.at_sample.record(w.time(), &now);
-            self.flying_touched.push(self.touched.flying(w.time(), self.t_min));
-            self.flying_at_sample.push(self.at_sample.flying(w.time(), self.t_min));
+            self.flying_touched
+                .push(self.touched.flying(w.time(), self.t_min));
+            self.flying_at_sample
+                .push(self.at_sample.flying(w.time(), self.t_min));
             Ok(())
         }
     }
@@ -602,7 +608,8 @@ mod tests {
         };
         let e = super::Simulate.run(&ctx).unwrap_err().to_string();
         assert!(
-            e.contains("did not settle within settle_max_time = 0.01 s") && e.contains("settle_ke <"),
+            e.contains("did not settle within settle_max_time = 0.01 s")
+                && e.contains("settle_ke <"),
             "{e}"
         );
         // nothing was coloured or written as frames
@@ -635,7 +642,10 @@ mod tests {
             ..Default::default()
         };
         let mut w = World::new(cfg, t, vec![mat, mat]);
-        w.add_wall(Box::new(Plane::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0))), 1);
+        w.add_wall(
+            Box::new(Plane::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0))),
+            1,
+        );
         w.add_particle(ParticleInit {
             id: 0,
             position: Dim3::vec_from3([0.0, 0.0, r + 0.05]),
@@ -653,9 +663,16 @@ mod tests {
             flying_touched: vec![],
             flying_at_sample: vec![],
         };
-        Driver::new().observe(&mut both).run(&mut w, Some(4000)).unwrap();
+        Driver::new()
+            .observe(&mut both)
+            .run(&mut w, Some(4000))
+            .unwrap();
         // from the first landing (≈ step 1,000) on, never airborne
-        assert!(both.flying_touched[12..].iter().all(|&f| f == 0.0), "{:?}", both.flying_touched);
+        assert!(
+            both.flying_touched[12..].iter().all(|&f| f == 0.0),
+            "{:?}",
+            both.flying_touched
+        );
         // sampling only the contacts present at the sample steps (the old
         // detector) misses the short contacts and calls the sphere airborne
         assert!(

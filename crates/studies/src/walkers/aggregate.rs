@@ -33,7 +33,11 @@ impl Stage for Aggregate {
             summary::TABLE.schema(),
             &[],
         )?;
-        for input in ctx.inputs.iter().filter(|i| i.name == diffusion::TABLE.file) {
+        for input in ctx
+            .inputs
+            .iter()
+            .filter(|i| i.name == diffusion::TABLE.file)
+        {
             let t = read_table(&input.path)?;
             let get = |c: Column| {
                 t.f64(c.name)
