@@ -78,23 +78,28 @@ pub struct Fit1 {
     pub rms: f64,
 }
 
-struct Rss<'a, F: Fn(f64, f64) -> f64> {
-    model: &'a F,
-    x: &'a [f64],
-    y: &'a [f64],
-}
+/// A scalar function as an argmin cost.
+struct Scalar<F: Fn(f64) -> f64>(F);
 
-impl<F: Fn(f64, f64) -> f64> CostFunction for Rss<'_, F> {
+impl<F: Fn(f64) -> f64> CostFunction for Scalar<F> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, p: &f64) -> Result<f64, ArgminError> {
-        Ok(self
-            .x
-            .iter()
-            .zip(self.y)
-            .map(|(&x, &y)| (y - (self.model)(x, *p)).powi(2))
-            .sum())
+        Ok((self.0)(*p))
     }
+}
+
+/// The minimiser of `f` on `[lo, hi]` (argmin's Brent).
+pub fn minimise(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> Result<f64, FitError> {
+    let solver = BrentOpt::new(lo, hi).set_tolerance(1e-12, 1e-14);
+    let res = Executor::new(Scalar(f), solver)
+        .configure(|s| s.max_iters(500))
+        .run()
+        .map_err(|e| FitError::Optimizer(e.to_string()))?;
+    res.state()
+        .get_best_param()
+        .copied()
+        .ok_or_else(|| FitError::Optimizer("no parameter".into()))
 }
 
 /// Fit `y ≈ model(x, p)` for one parameter `p` in `[lo, hi]` with argmin's
@@ -110,20 +115,17 @@ pub fn fit_one_parameter(
     if n < 2 {
         return Err(FitError::TooFewPoints(n));
     }
-    let problem = Rss {
-        model: &model,
-        x: &x[..n],
-        y: &y[..n],
-    };
-    let solver = BrentOpt::new(lo, hi).set_tolerance(1e-12, 1e-14);
-    let res = Executor::new(problem, solver)
-        .configure(|s| s.max_iters(500))
-        .run()
-        .map_err(|e| FitError::Optimizer(e.to_string()))?;
-    let p = *res
-        .state()
-        .get_best_param()
-        .ok_or_else(|| FitError::Optimizer("no parameter".into()))?;
+    let (x, y) = (&x[..n], &y[..n]);
+    let p = minimise(
+        |p| {
+            x.iter()
+                .zip(y)
+                .map(|(&x, &y)| (y - model(x, p)).powi(2))
+                .sum()
+        },
+        lo,
+        hi,
+    )?;
     let rss: f64 = (0..n).map(|k| (y[k] - model(x[k], p)).powi(2)).sum();
     // Gauss–Newton variance: σ² / Σ (∂f/∂p)²
     let h = (p.abs() * 1e-6).max(1e-12);

@@ -2,7 +2,7 @@
 //! volumes of particles in slices and cells, longitudinal concentration
 //! profiles and their diffusion theory, and the transverse entropy mixing index.
 
-use crate::fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit};
+use crate::fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit, minimise};
 use std::f64::consts::PI;
 
 /// Fraction of a sphere's volume beyond the plane at signed distance `h`
@@ -199,14 +199,11 @@ pub fn diffusion_eq7_free_origin(
         )
     };
     // the outer problem: n₀ ↦ rms of the best D at that n₀
-    let outer = fit_one_parameter(
-        |_, n0| inner(n0).map_or(f64::INFINITY, |f| f.rms),
-        &[0.0, 0.0],
-        &[0.0, 0.0],
+    let n0 = minimise(
+        |n0| inner(n0).map_or(f64::INFINITY, |f| f.rms),
         n0_lo,
         n0_hi,
     )?;
-    let n0 = outer.value;
     Ok((inner(n0)?, n0))
 }
 

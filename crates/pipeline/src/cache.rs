@@ -146,8 +146,6 @@ pub struct TaskRecord {
     pub outputs: BTreeMap<String, String>,
     /// Where and when it ran (free-form JSON, copied into provenance files).
     pub provenance: Value,
-    /// The record as stored.
-    pub raw: Value,
 }
 
 /// Why a stored record cannot be read as one.
@@ -187,7 +185,6 @@ impl TaskRecord {
             parts: KeyParts::from_json(&raw["parts"]).ok_or("no key parts")?,
             outputs,
             provenance: raw["provenance"].clone(),
-            raw,
         })
     }
 }

@@ -100,9 +100,6 @@ fn input_hashes<'a>(
         let Some(outs) = outputs(d) else {
             return Err(UpstreamNotDone(dt.id.clone()));
         };
-        if task.stage.scope() == Scope::Finale {
-            continue;
-        }
         for (name, h) in outs {
             keys.insert(format!("{}:{name}", dt.id), h.clone());
             inputs.push(Input {
@@ -125,11 +122,14 @@ fn key_inputs<'a>(
     outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
 ) -> Result<(BTreeMap<String, String>, Vec<Input>), UpstreamNotDone> {
     let t = &plan.tasks[k];
-    let r = input_hashes(t, plan, outputs)?;
-    if t.stage.scope() == Scope::Finale {
-        return Ok(finale_inputs(t, plan, root_of(cache)));
+    if t.stage.scope() != Scope::Finale {
+        return input_hashes(t, plan, outputs);
     }
-    Ok(r)
+    // the finale runs after what it follows, but reads the published files
+    if let Some(&d) = t.deps.iter().find(|&&d| outputs(d).is_none()) {
+        return Err(UpstreamNotDone(plan.tasks[d].id.clone()));
+    }
+    Ok(finale_inputs(t, plan, root_of(cache)))
 }
 
 /// The state of every task, with the reason for each one that is not fresh.
