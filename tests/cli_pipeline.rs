@@ -2,6 +2,8 @@
 //! directory: caching, incremental grids, kill -9 and resume, concurrent runs,
 //! spec errors, and Python (pyarrow) reading our Parquet.
 
+mod support;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -332,7 +334,7 @@ c = pq.read_table(sys.argv[3])
 assert c.num_rows > 0 and "fn" in c.column_names
 print("ok", s.num_rows, f.num_rows, c.num_rows)
 "#;
-    let o = Command::new("python3")
+    let o = Command::new(support::python())
         .arg("-c")
         .arg(script)
         .arg(d.join("results/walkers/summary.parquet"))
@@ -342,7 +344,7 @@ print("ok", s.num_rows, f.num_rows, c.num_rows)
         .expect("python3");
     assert!(
         o.status.success(),
-        "pyarrow check failed (is pyarrow installed? .ci/run installs it):\n{}{}",
+        "pyarrow check failed (the tests provision pyarrow in .venv-test/):\n{}{}",
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );

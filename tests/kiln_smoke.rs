@@ -2,6 +2,8 @@
 //! dimensions run through simulate → analyse → aggregate, ⟨c⟩ decreases, M
 //! increases, D and S are finite and positive, no particle leaves the drum.
 
+mod support;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -51,7 +53,7 @@ for rec in glob.glob(sys.argv[1] + "/.repro/tasks/*.json"):
             assert y * y + z * z < R * R * 1.0001, (y, z, R)
 print("ok")
 "#;
-    let o = Command::new("python3")
+    let o = Command::new(support::python())
         .arg("-c")
         .arg(script)
         .arg(&d)

@@ -4,8 +4,10 @@
 //! missing studies saying so in place, and the page opened in headless
 //! Chromium: a screenshot that is not blank and no console errors.
 //!
-//! Chromium is Debian's `chromium`, installed by `.ci/run`. Without it this
+//! Chromium is Debian's `chromium`, installed by the test (tests/support) when missing and run as root. Without it this
 //! test fails (it does not skip), unless REPRO_NO_BROWSER=1 is set.
+
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -142,6 +144,9 @@ fn a_report_without_results_says_what_is_missing() {
 
 /// Headless Chromium: (screenshot PNG bytes, stderr).
 fn chromium(page: &Path, shot: &Path) -> Option<(Vec<u8>, String)> {
+    if !support::chromium_available() {
+        return None;
+    }
     let profile = shot.with_extension("profile");
     let o = Command::new("chromium")
         .args([
@@ -183,7 +188,7 @@ fn browser_check(page: &Path) {
     let dir = page.parent().unwrap();
     let Some((png, stderr)) = chromium(page, &dir.join("shot.png")) else {
         panic!(
-            "headless chromium did not run: install Debian's `chromium` (.ci/run does), or set REPRO_NO_BROWSER=1"
+            "headless chromium did not run: install Debian's `chromium` (the test does when run as root), or set REPRO_NO_BROWSER=1"
         );
     };
     let errors = console_errors(&stderr);
