@@ -82,7 +82,14 @@ fn code_changes_rerun_exactly_the_stages_they_implement() {
     copy_tree(
         &root,
         &ws,
-        &["target", ".git", ".repro", "results", "report"],
+        &[
+            "target",
+            ".git",
+            ".repro",
+            "results",
+            "report",
+            ".venv-test",
+        ],
     );
     std::fs::write(
         ws.join("pipeline.yaml"),
