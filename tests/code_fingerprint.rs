@@ -4,7 +4,11 @@
 //! - an analysis source is changed and rebuilt: only analysis tasks re-run
 //!   (and what depends on them, unless their bytes are unchanged), never the
 //!   simulations;
-//! - a comment in the engine and the README are edited and rebuilt: nothing runs.
+//! - a comment in the engine and the README are edited and rebuilt: nothing runs;
+//! - a locked dependency that only the analysis links (rand 0.9, through
+//!   argmin) is moved to another version with `cargo update --precise`: only
+//!   the analyses re-run, and `repro explain` names the crate and versions
+//!   (this step needs crates.io, as the first build does).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -200,6 +204,47 @@ fn code_changes_rerun_exactly_the_stages_they_implement() {
     assert!(
         eng.iter().all(|id| !id.ends_with("/analyse")),
         "identical simulation bytes must stop there: {eng:?}"
+    );
+
+    // `cargo update` of a crate that only the analysis stages link (the
+    // workspace's own requirements pin rand neither way)
+    let o = Command::new(env!("CARGO"))
+        .args([
+            "update",
+            "-p",
+            "rand@0.9.5",
+            "--precise",
+            "0.9.4",
+            "--quiet",
+        ])
+        .current_dir(&ws)
+        .env("CARGO_TARGET_DIR", &target)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "cargo update: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    build(&ws, &target);
+    let task = "walkers/D=0.001,rep=0/analyse";
+    let o = Command::new(target.join("release/repro"))
+        .args(["explain", "--profile", "smoke", task])
+        .current_dir(&ws)
+        .output()
+        .unwrap();
+    let explained = String::from_utf8_lossy(&o.stdout);
+    assert!(explained.contains("rand 0.9.5 -> 0.9.4"), "{explained}");
+    let dep = run(&ws, &target);
+    assert_eq!(
+        dep.iter().filter(|id| id.ends_with("/analyse")).count(),
+        analyses,
+        "{dep:?}"
+    );
+    assert!(
+        dep.iter()
+            .all(|id| id.ends_with("/analyse") || id == "report"),
+        "only the stages that link rand: {dep:?}"
     );
     let _ = std::fs::remove_dir_all(&tmp);
 }

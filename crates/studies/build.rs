@@ -1,5 +1,5 @@
 //! Per-file code fingerprints of this crate, so that each stage's cache key
-//! covers exactly the modules that implement it.
+//! covers exactly the modules that implement it, and the crates it links.
 use std::path::PathBuf;
 
 fn main() {
@@ -22,4 +22,7 @@ fn main() {
     out.push_str("];\n");
     let dest = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("fingerprints.rs");
     std::fs::write(dest, out).unwrap();
+    // what this crate links itself; the workspace crates a stage calls bring
+    // their own lists (`crate_code!`)
+    fingerprint::emit_linked(false);
 }

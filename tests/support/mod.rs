@@ -1,7 +1,8 @@
 //! What the top-level tests need besides Rust, provisioned on first use so
 //! that `cargo test --release --workspace` passes on a fresh machine by
 //! itself: a project-local Python environment `.venv-test/` with pyarrow (the
-//! Parquet cross-checks), and Debian's `chromium` (the report page test),
+//! Parquet cross-checks), meshio (the VTK cross-check), pandas and matplotlib
+//! (the Python example), and Debian's `chromium` (the report page test),
 //! installed with apt-get when missing and the tests run as root. A lock file
 //! keeps parallel test processes from provisioning twice.
 
@@ -55,19 +56,26 @@ fn ok(cmd: &mut Command) -> bool {
     cmd.output().is_ok_and(|o| o.status.success())
 }
 
-/// The Python interpreter of `.venv-test/`, with pyarrow (created on first use).
+/// What the tests' Python needs (pip names; the import names are the same).
+const PYTHON_PACKAGES: [&str; 4] = ["pyarrow", "meshio", "pandas", "matplotlib"];
+
+/// The Python interpreter of `.venv-test/`, with [`PYTHON_PACKAGES`]
+/// (created, or completed, on first use).
 pub fn python() -> PathBuf {
     let venv = root().join(".venv-test");
     let py = venv.join("bin/python3");
-    let has = |py: &Path| ok(Command::new(py).args(["-c", "import pyarrow"]));
+    let import = format!("import {}", PYTHON_PACKAGES.join(", "));
+    let has = |py: &Path| ok(Command::new(py).args(["-c", &import]));
     if !has(&py) {
         locked(".venv-test", || {
             if !has(&py) {
-                assert!(
-                    ok(Command::new("python3").arg("-m").arg("venv").arg(&venv)),
-                    "python3 -m venv {} failed",
-                    venv.display()
-                );
+                if !py.is_file() {
+                    assert!(
+                        ok(Command::new("python3").arg("-m").arg("venv").arg(&venv)),
+                        "python3 -m venv {} failed",
+                        venv.display()
+                    );
+                }
                 let o = Command::new(&py)
                     .args([
                         "-m",
@@ -75,13 +83,14 @@ pub fn python() -> PathBuf {
                         "install",
                         "--quiet",
                         "--disable-pip-version-check",
-                        "pyarrow",
                     ])
+                    .args(PYTHON_PACKAGES)
                     .output()
                     .expect("pip");
                 assert!(
                     o.status.success(),
-                    "pip install pyarrow into {} failed:\n{}",
+                    "pip install {} into {} failed:\n{}",
+                    PYTHON_PACKAGES.join(" "),
                     venv.display(),
                     String::from_utf8_lossy(&o.stderr)
                 );

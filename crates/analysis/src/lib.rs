@@ -3,6 +3,9 @@
 
 /// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
 pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+/// The compiler and the locked versions of the registry crates this crate links
+/// (`rustc 1.95.0 (…);nalgebra 0.34.2;…`), for cache keys.
+pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
 pub mod diffusion;
 pub mod fit;

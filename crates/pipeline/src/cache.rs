@@ -1,8 +1,8 @@
 //! The content-addressed store under `.repro/` and the cache keys.
 //!
-//! key(task) = H(stage kind, schema version, code fingerprint, canonical
-//! parameters (sorted, exact float text), seed, content hashes of the input
-//! artifacts). Outputs live in `objects/<h[..2]>/<h>`; a task's record
+//! key(task) = H(stage kind, schema version, code fingerprint, compiler and
+//! linked crate versions, canonical parameters (sorted, exact float text),
+//! seed, content hashes of the input artifacts). Outputs live in `objects/<h[..2]>/<h>`; a task's record
 //! `tasks/<key>.json` names them and is written last (atomically), so a task
 //! whose record exists finished completely. `last/<H(id)>.json` keeps the most
 //! recent record of every task id, which is what `status` and `explain`
@@ -19,6 +19,8 @@ pub struct KeyParts {
     pub kind: String,
     pub schema_version: u32,
     pub code: String,
+    /// Compiler and locked crate versions the stage's code links, by name.
+    pub linked: BTreeMap<String, String>,
     pub params: BTreeMap<String, String>,
     pub seed: u64,
     /// (upstream task id, output name) → content hash.
@@ -27,10 +29,12 @@ pub struct KeyParts {
 
 impl KeyParts {
     pub fn of(task: &Task, inputs: BTreeMap<String, String>) -> Self {
+        let code = task.stage.code();
         KeyParts {
             kind: task.stage.kind().to_string(),
             schema_version: task.stage.schema_version(),
-            code: task.stage.code_fingerprint(),
+            code: code.fingerprint,
+            linked: code.linked,
             params: task
                 .params
                 .iter()
@@ -46,6 +50,9 @@ impl KeyParts {
             "kind={}\nschema={}\ncode={}\nseed={}\n",
             self.kind, self.schema_version, self.code, self.seed
         );
+        for (k, v) in &self.linked {
+            s.push_str(&format!("linked.{k}={v}\n"));
+        }
         for (k, v) in &self.params {
             s.push_str(&format!("param.{k}={v}\n"));
         }
@@ -60,6 +67,7 @@ impl KeyParts {
             "kind": self.kind,
             "schema_version": self.schema_version,
             "code": self.code,
+            "linked": self.linked,
             "params": self.params,
             "seed": self.seed,
             "inputs": self.inputs,
@@ -80,6 +88,7 @@ impl KeyParts {
             kind: v["kind"].as_str()?.to_string(),
             schema_version: v["schema_version"].as_u64()? as u32,
             code: v["code"].as_str()?.to_string(),
+            linked: map(&v["linked"]),
             params: map(&v["params"]),
             seed: v["seed"].as_u64()?,
             inputs: map(&v["inputs"]),
@@ -104,6 +113,24 @@ impl KeyParts {
                 &old.code[..12.min(old.code.len())],
                 &self.code[..12.min(self.code.len())]
             ));
+        }
+        if old.linked.is_empty() && !self.linked.is_empty() {
+            d.push(format!(
+                "compiler and {} linked crates recorded for the first time",
+                self.linked.len() - 1
+            ));
+        }
+        for (k, v) in self.linked.iter().filter(|_| !old.linked.is_empty()) {
+            match old.linked.get(k) {
+                Some(o) if o == v => {}
+                Some(o) => d.push(format!("{k} {o} -> {v}")),
+                None => d.push(format!("now links {k} {v}")),
+            }
+        }
+        for (k, v) in &old.linked {
+            if !self.linked.contains_key(k) && !self.linked.is_empty() {
+                d.push(format!("no longer links {k} {v}"));
+            }
         }
         if self.seed != old.seed {
             d.push(format!("seed {} -> {}", old.seed, self.seed));

@@ -441,6 +441,7 @@ fn publish(
             "parameters": parts.params,
             "seed": parts.seed,
             "code_fingerprint": parts.code,
+            "linked": parts.linked,
             "inputs": parts.inputs,
             "provenance": record.provenance,
             "pipeline_wall_seconds": *wall.get_or_insert_with(pipeline_wall),

@@ -2,6 +2,7 @@
 //! → executors. It knows no physics: studies plug in through [`stage::Study`]
 //! and [`stage::Stage`].
 
+pub mod archive;
 pub mod cache;
 pub mod error;
 pub mod exec;
@@ -19,4 +20,4 @@ pub use exec::{
 };
 pub use plan::{Plan, Task, plan};
 pub use spec::{PipelineSpec, SpecError, load};
-pub use stage::{Input, Param, Params, Scope, Stage, StageContext, StageError, Study};
+pub use stage::{Code, Input, Param, Params, Scope, Stage, StageContext, StageError, Study};

@@ -1,6 +1,7 @@
 //! The contract between the pipeline and the studies: a [`Stage`] is a pure
 //! function from parameters, a seed and input artifacts to output files.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Parameter values and sets come from the study contract.
@@ -58,6 +59,45 @@ pub enum Scope {
     Finale,
 }
 
+/// What identifies a stage's code in its cache key: the fingerprint of its
+/// source (comments and formatting excluded) and the compiler and locked
+/// crate versions it links, by name (`rustc` → `1.95.0 (…)`, `nalgebra` →
+/// `0.34.2`), so that `explain` can name what changed.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Code {
+    pub fingerprint: String,
+    pub linked: BTreeMap<String, String>,
+}
+
+impl Code {
+    /// A stage's code from its source fingerprint and the `CODE_LINKED`
+    /// texts of the crates it calls (their union; a crate linked at two
+    /// versions is listed with both).
+    pub fn new(fingerprint: String, linked: &[&str]) -> Self {
+        let mut all: BTreeMap<String, String> = BTreeMap::new();
+        for text in linked {
+            for (k, v) in fingerprint::parse_linked(text) {
+                match all.get_mut(&k) {
+                    Some(old) if old.split(", ").any(|x| x == v) => {}
+                    Some(old) => {
+                        let mut vs: Vec<&str> = old.split(", ").chain(v.split(", ")).collect();
+                        vs.sort();
+                        vs.dedup();
+                        *old = vs.join(", ");
+                    }
+                    None => {
+                        all.insert(k, v);
+                    }
+                }
+            }
+        }
+        Code {
+            fingerprint,
+            linked: all,
+        }
+    }
+}
+
 /// A kind of stage, implemented by the studies crate.
 pub trait Stage: Send + Sync {
     /// Stage kind, e.g. `walkers.simulate`.
@@ -66,9 +106,9 @@ pub trait Stage: Send + Sync {
     fn schema_version(&self) -> u32 {
         1
     }
-    /// Fingerprint of the source code that implements this stage (comments and
-    /// formatting excluded), computed at build time.
-    fn code_fingerprint(&self) -> String;
+    /// The code that implements this stage (see [`Code`]), computed at
+    /// build time.
+    fn code(&self) -> Code;
     fn scope(&self) -> Scope;
     /// Stage names (within the same study) whose outputs this one reads.
     fn after(&self) -> &'static [&'static str];

@@ -7,6 +7,12 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 static CODE: Mutex<[&str; 3]> = Mutex::new(["a1", "b1", "c1"]);
+/// What each stage links (a build script's `CODE_LINKED` text).
+static LINKED: Mutex<[&str; 3]> = Mutex::new([
+    "rustc 1.95.0 (59807616e 2026-04-14);nalgebra 0.34.2",
+    "rustc 1.95.0 (59807616e 2026-04-14);argmin 0.11.0;num-traits 0.2.19",
+    "rustc 1.95.0 (59807616e 2026-04-14)",
+]);
 /// What stage `a` writes besides its parameter (changing it changes a's bytes).
 static A_SALT: Mutex<&str> = Mutex::new("x");
 static RUNS: [AtomicUsize; 3] = [
@@ -27,8 +33,11 @@ impl Stage for Fake {
     fn kind(&self) -> &'static str {
         self.kind
     }
-    fn code_fingerprint(&self) -> String {
-        CODE.lock().unwrap()[self.idx].to_string()
+    fn code(&self) -> Code {
+        Code::new(
+            CODE.lock().unwrap()[self.idx].to_string(),
+            &[LINKED.lock().unwrap()[self.idx]],
+        )
     }
     fn scope(&self) -> Scope {
         self.scope
@@ -47,7 +56,7 @@ impl Stage for Fake {
             // a's bytes do not depend on its code (to test early cutoff), only on the salt
             text.push_str(&A_SALT.lock().unwrap());
         } else {
-            text.push_str(&self.code_fingerprint());
+            text.push_str(&format!("{:?}", self.code()));
         }
         for i in ctx.inputs {
             text.push_str(&std::fs::read_to_string(&i.path)?);
@@ -196,6 +205,42 @@ fn invalidation_early_cutoff_grid_growth_and_failures() {
     // a changed and its output differs: everything downstream re-runs
     CODE.lock().unwrap()[0] = "a3";
     *A_SALT.lock().unwrap() = "y";
+    let (_, n) = run(&file, false);
+    assert_eq!(n, [3, 3, 1]);
+
+    // `cargo update` of a crate only b links: b and what reads it re-run,
+    // and the reason names the crate and both versions
+    LINKED.lock().unwrap()[1] =
+        "rustc 1.95.0 (59807616e 2026-04-14);argmin 0.11.1;num-traits 0.2.19";
+    let st = statuses(&file);
+    let b = st.iter().find(|t| t.id == "e/x=2/b").unwrap();
+    assert_eq!(b.state, State::Stale);
+    assert!(b.reason.contains("argmin 0.11.0 -> 0.11.1"), "{}", b.reason);
+    assert!(!b.reason.contains("code changed"), "{}", b.reason);
+    let a = st.iter().find(|t| t.id == "e/x=2/a").unwrap();
+    assert_eq!(a.state, State::Fresh, "a does not link argmin");
+    let (_, n) = run(&file, false);
+    assert_eq!(n, [0, 3, 1]);
+
+    // a new compiler is a code change for every stage
+    for l in LINKED.lock().unwrap().iter_mut() {
+        *l = Box::leak(
+            l.replace(
+                "1.95.0 (59807616e 2026-04-14)",
+                "1.96.0 (0123456789 2026-05-28)",
+            )
+            .into_boxed_str(),
+        );
+    }
+    let st = statuses(&file);
+    assert!(st.iter().all(|t| t.state == State::Stale));
+    let a = st.iter().find(|t| t.id == "e/x=1/a").unwrap();
+    assert!(
+        a.reason
+            .contains("rustc 1.95.0 (59807616e 2026-04-14) -> 1.96.0 (0123456789 2026-05-28)"),
+        "{}",
+        a.reason
+    );
     let (_, n) = run(&file, false);
     assert_eq!(n, [3, 3, 1]);
 

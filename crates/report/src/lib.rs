@@ -23,6 +23,9 @@ pub use table::ReportTable;
 use std::path::{Path, PathBuf};
 
 pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+/// The compiler and the locked versions of the registry crates this crate links
+/// (`rustc 1.95.0 (…);nalgebra 0.34.2;…`), for cache keys.
+pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {

@@ -1,19 +1,29 @@
 //! The `repro` command line. Thin: parsing arguments and wiring crates.
 
 mod bench;
+mod export_cmd;
 mod pipe;
 mod progress;
 mod report_cmd;
 mod sim;
 
 use anyhow::Result;
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
+
+/// `0.1.0 (commit 1a2b3c4d5e6f, clean)`: the package version and the commit
+/// the binary was built from, and whether tracked files differed from it.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (",
+    env!("REPRO_BUILD_COMMIT"),
+    ")"
+);
 
 #[derive(Parser)]
 #[command(
     name = "repro",
-    version,
+    version = VERSION,
     about = "Reproducible granular-flow research pipeline"
 )]
 struct Cli {
@@ -83,7 +93,28 @@ enum Cmd {
         profile: Option<String>,
         #[arg(long, default_value_t = 0)]
         rerun: usize,
+        /// Check a run archive (`repro archive`) instead: every file inside
+        /// against its hash. Exit 0 intact, 1 naming what differs.
+        #[arg(long, value_name = "FILE.zip")]
+        archive: Option<PathBuf>,
     },
+    /// Write the finished run of a profile as one zip file: a Workflow Run
+    /// RO-Crate with the pipeline and experiment files, results and their
+    /// provenance, the report, Cargo.lock, every task's key and content
+    /// hashes, and machine metadata.
+    Archive {
+        #[arg(default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        /// Default: repro-archive-<profile>.zip in the workspace.
+        #[arg(long, value_name = "FILE.zip")]
+        out: Option<PathBuf>,
+    },
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions { shell: clap_complete::Shell },
+    /// Print the man page (roff), generated from these definitions.
+    Man,
     /// Delete stored objects and records no profile's current tasks use.
     Gc {
         #[arg(default_value = "pipeline.yaml")]
@@ -110,10 +141,33 @@ enum Cmd {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Write a run in another tool's format (`vtk`: ParaView).
+    Export {
+        #[command(subcommand)]
+        what: ExportCmd,
+    },
     /// Benchmarks of the engine.
     Bench {
         #[command(subcommand)]
         what: bench::BenchCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExportCmd {
+    /// ParaView files: OUT/particles.pvd over one .vtu per frame (point
+    /// arrays radius, velocity, omega, species, tag, id), OUT/contacts.pvd
+    /// over .vtp branch lines with force magnitudes, OUT/walls.vtu.
+    Vtk {
+        /// A `repro sim` output directory, or a simulation task's id.
+        source: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// The pipeline the task id belongs to.
+        #[arg(long, default_value = "pipeline.yaml")]
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
     },
 }
 
@@ -126,6 +180,15 @@ fn main() {
     let cli = Cli::parse();
     let r: Result<i32> = match cli.cmd {
         Cmd::Bench { what } => bench::run(what),
+        Cmd::Export {
+            what:
+                ExportCmd::Vtk {
+                    source,
+                    out,
+                    pipeline,
+                    profile,
+                },
+        } => export_cmd::vtk(&source, &out, &pipeline, profile),
         Cmd::Run {
             pipeline,
             profile,
@@ -153,10 +216,28 @@ fn main() {
         } => pipe::dag(&pipeline, profile, &format),
         Cmd::Schema => pipe::schema(),
         Cmd::Verify {
+            archive: Some(file),
+            ..
+        } => pipe::verify_archive(&file),
+        Cmd::Verify {
             pipeline,
             profile,
             rerun,
+            archive: None,
         } => pipe::verify(&pipeline, profile, rerun),
+        Cmd::Archive {
+            pipeline,
+            profile,
+            out,
+        } => pipe::archive(&pipeline, profile, out),
+        Cmd::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "repro", &mut std::io::stdout());
+            Ok(0)
+        }
+        Cmd::Man => clap_mangen::Man::new(Cli::command())
+            .render(&mut std::io::stdout())
+            .map(|_| 0)
+            .map_err(Into::into),
         Cmd::Gc { pipeline, profile } => pipe::gc(&pipeline, profile),
         Cmd::Report { pipeline, open } => report_cmd::run(&pipeline, open),
         Cmd::Sim {

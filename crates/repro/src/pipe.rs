@@ -83,6 +83,45 @@ fn with_plan(
     f(&l, &plan, &cache)
 }
 
+/// The stored outputs (name → object path) of a fresh task, for commands that
+/// read a task's files (`export`); an unknown, stale or missing task is an
+/// error that says so.
+pub fn with_task_outputs(
+    file: &Path,
+    profile: Option<String>,
+    task: &str,
+    f: impl FnOnce(&BTreeMap<String, PathBuf>) -> Result<i32>,
+) -> Result<i32> {
+    with_plan(file, profile, |_, plan, cache| {
+        let st = pipeline::status(plan, cache);
+        let Some(s) = st.iter().find(|s| s.id == task) else {
+            let ids: Vec<&str> = st.iter().map(|s| s.id.as_str()).collect();
+            let hint = yamlcheck::suggest(task, &ids)
+                .map(|c| format!(" (did you mean {c}?)"))
+                .unwrap_or_default();
+            eprintln!(
+                "error: {task} is neither a directory nor a task of profile {}{hint}",
+                plan.profile
+            );
+            return Ok(2);
+        };
+        let record = s.key.as_deref().and_then(|k| cache.record(k));
+        let Some(record) = record.filter(|_| s.state == State::Fresh) else {
+            bail!(
+                "task {task} is {} ({}): run it first (`repro run --only '{task}'`)",
+                s.state.as_str(),
+                s.reason
+            );
+        };
+        let outputs = record
+            .outputs
+            .iter()
+            .map(|(name, h)| (name.clone(), cache.object_path(h)))
+            .collect();
+        f(&outputs)
+    })
+}
+
 /// indicatif on a terminal (overall bar + one line per running task), plain
 /// one-line logs otherwise.
 struct Progress {
@@ -400,6 +439,9 @@ fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
                 "kind   {} (schema {})\ncode   {}\nseed   {}",
                 p.kind, p.schema_version, p.code, p.seed
             );
+            for (k, v) in &p.linked {
+                println!("links  {k} {v}");
+            }
             for (k, v) in &p.params {
                 println!("param  {k} = {v}");
             }
@@ -475,6 +517,18 @@ pub fn why(file: &Path) -> Result<i32> {
         "  code         {}",
         v["code_fingerprint"].as_str().unwrap_or("?")
     );
+    if let Some(l) = v["linked"].as_object() {
+        let rustc = l.get("rustc").and_then(|x| x.as_str()).unwrap_or("?");
+        println!("  compiler     rustc {rustc}");
+        println!(
+            "  links        {}",
+            l.iter()
+                .filter(|(k, _)| *k != "rustc")
+                .map(|(k, x)| format!("{k} {}", x.as_str().unwrap_or("")))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     if let Some(p) = v["parameters"].as_object() {
         for (k, x) in p {
             println!("  param        {k} = {}", x.as_str().unwrap_or(""));
@@ -527,6 +581,52 @@ pub fn verify(file: &Path, profile: Option<String>, rerun: usize) -> Result<i32>
         }
         Ok(if bad.len() + nondet > 0 { 1 } else { 0 })
     })
+}
+
+/// `repro archive`: the finished run of a profile as one zip (RO-Crate).
+pub fn archive(file: &Path, profile: Option<String>, out: Option<PathBuf>) -> Result<i32> {
+    with_plan(file, profile, |l, plan, cache| {
+        let out = out.unwrap_or_else(|| {
+            l.spec
+                .root
+                .join(format!("repro-archive-{}.zip", plan.profile))
+        });
+        match pipeline::archive::write_archive(&l.spec, plan, cache, &out) {
+            Ok(s) => {
+                println!(
+                    "wrote {} ({} files, {} bytes before compression; check it with `repro verify --archive {}`)",
+                    out.display(),
+                    s.files,
+                    s.bytes,
+                    out.display()
+                );
+                Ok(0)
+            }
+            Err(e @ pipeline::archive::ArchiveError::Unfinished(..)) => {
+                eprintln!("error: {e}");
+                Ok(1)
+            }
+            Err(e) => Err(e.into()),
+        }
+    })
+}
+
+/// `repro verify --archive FILE`: 0 intact, 1 when any entry differs from its
+/// hash (each named), 2 when FILE is not an archive of ours.
+pub fn verify_archive(file: &Path) -> Result<i32> {
+    match pipeline::archive::verify_archive(file) {
+        Ok((n, problems)) => {
+            for p in &problems {
+                println!("BAD {p}");
+            }
+            println!("entries={n} bad={}", problems.len());
+            Ok(if problems.is_empty() { 0 } else { 1 })
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Ok(2)
+        }
+    }
 }
 
 pub fn gc(file: &Path, profile: Option<String>) -> Result<i32> {

@@ -38,13 +38,13 @@ impl Stage for ReportStage {
     fn kind(&self) -> &'static str {
         "report"
     }
-    fn code_fingerprint(&self) -> String {
+    fn code(&self) -> pipeline::Code {
         // the report code, and which studies and experiments it lays out
         let mut s = report::CODE_FINGERPRINT.to_string();
         for (d, exps) in &self.studies {
             s.push_str(&format!("\n{}={}", d.name, exps.join(",")));
         }
-        store::hash_bytes(s.as_bytes())
+        pipeline::Code::new(store::hash_bytes(s.as_bytes()), &[report::CODE_LINKED])
     }
     fn scope(&self) -> Scope {
         Scope::Finale

@@ -47,6 +47,27 @@ impl Sink for ParquetSink {
     }
 }
 
+/// The scenario's walls as geometry (what the VTK export draws).
+pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
+    sc.walls
+        .iter()
+        .map(|w| match w.kind {
+            scenario::WallKind::Plane { point, normal } => {
+                export::WallGeometry::Plane { point, normal }
+            }
+            scenario::WallKind::Cylinder {
+                point,
+                axis,
+                radius,
+            } => export::WallGeometry::Cylinder {
+                point,
+                axis,
+                radius,
+            },
+        })
+        .collect()
+}
+
 /// Exit code 2 for bad input (every problem printed), 1 for a failed run.
 pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
     let sc = match scenario::load(file) {
@@ -104,9 +125,16 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
             "particle_steps_per_second": if wall > 0.0 { n as f64 * stats.steps as f64 / wall } else { 0.0 },
             "threads": rayon::current_num_threads(),
             "state_hash": store::hash_bytes(&built.world.state_bytes()),
+            // the geometry, so that `repro export vtk` can draw the walls
+            "walls": export::vtk::walls_json(&walls_of(&sc)),
         });
         store::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&report)?.as_bytes())?;
         println!("wrote {} ({} frames, {} steps, {:.2} s)", PathBuf::from(out).display(), stats.frames, stats.steps, wall);
+        if sc.output.vtk {
+            let vtk = out.join("vtk");
+            let s = export::export_run(&export::RunFiles::of_dir(out)?, &vtk, &walls_of(&sc))?;
+            println!("wrote {} ({} frames for ParaView: open particles.pvd)", vtk.display(), s.frames);
+        }
         Ok(0)
     })
 }

@@ -99,6 +99,9 @@ pub enum DtSpec {
 pub struct OutputSpec {
     pub frames_every: Option<f64>,
     pub contacts_every: Option<f64>,
+    /// Also write the run as ParaView files into `OUT/vtk/` (`repro export
+    /// vtk` of the run directory, done at the end of the run).
+    pub vtk: bool,
 }
 
 /// A checked scenario file.
@@ -180,11 +183,13 @@ pub fn load_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
         None => OutputSpec {
             frames_every: None,
             contacts_every: None,
+            vtk: false,
         },
         Some(n) => match Map::open(n, "output", &mut p) {
             None => OutputSpec {
                 frames_every: None,
                 contacts_every: None,
+                vtk: false,
             },
             Some(mut o) => {
                 let fe = o
@@ -193,10 +198,12 @@ pub fn load_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
                 let ce = o.f64_opt("contacts_every", &mut p).and_then(|v| {
                     o.check("contacts_every", v, v > 0.0, "must be positive", &mut p)
                 });
+                let vtk = o.bool_opt("vtk", &mut p).unwrap_or(false);
                 o.finish(&mut p);
                 OutputSpec {
                     frames_every: fe,
                     contacts_every: ce,
+                    vtk,
                 }
             }
         },

@@ -10,13 +10,49 @@ mod fingerprints {
     include!(concat!(env!("OUT_DIR"), "/fingerprints.rs"));
 }
 
-/// Fingerprint of a stage: the given source files of this crate (paths under
-/// `src/`), the fingerprints of the crates it calls and the declarations of
-/// the tables it writes or reads (each table on its own, so editing one table
-/// re-runs only the stages that touch it).
-pub fn stage_fingerprint(
+/// The compiler and registry crates this crate links itself (not through
+/// the workspace crates, which a stage names with [`crate_code!`]).
+pub const CODE_LINKED: &str = env!("CODE_LINKED");
+
+/// A workspace crate's code as its build script exported it: the fingerprint
+/// of its source and what it links.
+#[derive(Clone, Copy, Debug)]
+pub struct CrateCode {
+    pub fingerprint: &'static str,
+    pub linked: &'static str,
+}
+
+/// The [`CrateCode`] of a workspace crate that exports `CODE_FINGERPRINT` and
+/// `CODE_LINKED` (dem, analysis, store, report).
+#[macro_export]
+macro_rules! crate_code {
+    ($c:ident) => {
+        $crate::CrateCode {
+            fingerprint: $c::CODE_FINGERPRINT,
+            linked: $c::CODE_LINKED,
+        }
+    };
+}
+
+/// The code of a stage: the given source files of this crate (paths under
+/// `src/`), the crates it calls (their fingerprints and what they link,
+/// besides what this crate links) and the declarations of the tables it
+/// writes or reads (each table on its own, so editing one table re-runs only
+/// the stages that touch it).
+pub fn stage_code(
     files: &[&str],
-    crates: &[&str],
+    crates: &[CrateCode],
+    tables: &[&contract::TableDecl],
+) -> pipeline::Code {
+    let linked: Vec<&str> = std::iter::once(CODE_LINKED)
+        .chain(crates.iter().map(|c| c.linked))
+        .collect();
+    pipeline::Code::new(stage_fingerprint(files, crates, tables), &linked)
+}
+
+fn stage_fingerprint(
+    files: &[&str],
+    crates: &[CrateCode],
     tables: &[&contract::TableDecl],
 ) -> String {
     let mut s = String::new();
@@ -32,7 +68,7 @@ pub fn stage_fingerprint(
         s.push('\n');
     }
     for c in crates {
-        s.push_str(c);
+        s.push_str(c.fingerprint);
         s.push('\n');
     }
     for t in tables {

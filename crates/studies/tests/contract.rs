@@ -39,8 +39,8 @@ mod tiny {
         fn kind(&self) -> &'static str {
             "tiny.measure"
         }
-        fn code_fingerprint(&self) -> String {
-            rows::TABLE.fingerprint()
+        fn code(&self) -> pipeline::Code {
+            pipeline::Code::new(rows::TABLE.fingerprint(), &[])
         }
         fn scope(&self) -> Scope {
             Scope::Aggregate

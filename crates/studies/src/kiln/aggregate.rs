@@ -67,10 +67,10 @@ impl Stage for Aggregate {
     fn kind(&self) -> &'static str {
         "rotary_kiln.aggregate"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["kiln/aggregate.rs"],
-            &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[crate::crate_code!(analysis), crate::crate_code!(store)],
             &[
                 &FIT,
                 &summary::TABLE,

@@ -86,10 +86,10 @@ impl Stage for Analyse {
     fn kind(&self) -> &'static str {
         "rotary_kiln.analyse"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["kiln/analyse.rs"],
-            &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[crate::crate_code!(analysis), crate::crate_code!(store)],
             &[
                 &setup::TABLE,
                 &frame_stats::TABLE,

@@ -504,10 +504,10 @@ impl Stage for Simulate {
     fn kind(&self) -> &'static str {
         "rotary_kiln.simulate"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["kiln/simulate.rs"],
-            &[dem::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[crate::crate_code!(dem), crate::crate_code!(store)],
             &[&frame_stats::TABLE, &setup_table::TABLE],
         )
     }

@@ -11,10 +11,10 @@ impl Stage for Aggregate {
     fn kind(&self) -> &'static str {
         "random_walkers.aggregate"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["walkers/aggregate.rs"],
-            &[store::CODE_FINGERPRINT],
+            &[crate::crate_code!(store)],
             &[&diffusion::TABLE, &summary::TABLE],
         )
     }

@@ -13,10 +13,10 @@ impl Stage for Analyse {
     fn kind(&self) -> &'static str {
         "random_walkers.analyse"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["walkers/analyse.rs"],
-            &[analysis::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[crate::crate_code!(analysis), crate::crate_code!(store)],
             &[&diffusion::TABLE],
         )
     }

@@ -11,10 +11,10 @@ impl Stage for Simulate {
     fn kind(&self) -> &'static str {
         "random_walkers.simulate"
     }
-    fn code_fingerprint(&self) -> String {
-        crate::stage_fingerprint(
+    fn code(&self) -> pipeline::Code {
+        crate::stage_code(
             &["walkers/simulate.rs"],
-            &[dem::CODE_FINGERPRINT, store::CODE_FINGERPRINT],
+            &[crate::crate_code!(dem), crate::crate_code!(store)],
             &[],
         )
     }
