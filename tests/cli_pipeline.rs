@@ -387,3 +387,42 @@ fn results_follow_the_profile_of_the_last_run_even_when_cached() {
     assert!(!err.contains("published"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn completions_man_page_and_version_come_from_the_cli_definitions() {
+    let d = fresh_dir("completions");
+    let out = |args: &[&str]| {
+        let o = repro(&d).args(args).output().unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let bash = out(&["completions", "bash"]);
+    assert!(bash.contains("_repro()"), "{bash}");
+    for sub in ["archive", "export", "verify", "completions"] {
+        assert!(bash.contains(sub), "bash completion lacks {sub}");
+    }
+    assert!(out(&["completions", "zsh"]).contains("#compdef repro"));
+    assert!(out(&["completions", "fish"]).contains("complete -c repro"));
+    let man = out(&["man"]);
+    assert!(man.contains(".TH repro 1"), "{man}");
+    assert!(man.contains("archive"), "{man}");
+    // the version names the commit the binary was built from and whether the
+    // tree was clean (or that it was not built from a checkout)
+    let v = out(&["--version"]);
+    assert!(
+        v.starts_with("repro 0.1.0 (")
+            && (v.contains("commit ") && (v.contains(", clean)") || v.contains(", dirty tree)"))
+                || v.contains("not built from a git checkout")),
+        "{v}"
+    );
+    let o = repro(&d).args(["completions", "tcsh"]).output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "an unknown shell is a usage error"
+    );
+}

@@ -1,6 +1,8 @@
 //! The kiln study's machinery on its smoke profile (spec §6.3): both
 //! dimensions run through simulate → analyse → aggregate, ⟨c⟩ decreases, M
-//! increases, D and S are finite and positive, no particle leaves the drum.
+//! increases, D and S are finite and positive, no particle leaves the drum;
+//! and the Python example (`examples/kiln_mean_c.py`) redraws Fig. 5 from
+//! the smoke results.
 
 mod support;
 
@@ -65,5 +67,22 @@ print("ok")
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
+    // the Python example of examples/ redraws Fig. 5 from these results
+    let png = d.join("fig5.png");
+    let o = Command::new(support::python())
+        .arg(root.join("examples/kiln_mean_c.py"))
+        .arg(d.join("results"))
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .expect("python3");
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && said.contains("profile smoke"),
+        "{said}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG"), "not a PNG");
     let _ = std::fs::remove_dir_all(&d);
 }
