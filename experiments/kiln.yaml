@@ -41,8 +41,11 @@ profiles:
       # 3D at R/r̄ = 15: all five Fr at J = 30 % (for β) and J = 20, 40 % at
       # Fr = 1; 2D at R/r̄ = 40: three Fr at J = 30 % and the two J; a 3D slab
       # at R/r̄ = 40 (L/R = 0.5, N ≈ 4,000, 10 revolutions) at the 2D runs'
-      # J = 30 % and Fr, so that S_2D > S_3D compares equal R/r̄, J and Fr;
-      # two seeds each (issue #10).
+      # J = 30 % and Fr, so that S_2D > S_3D compares equal R/r̄, J and Fr
+      # (issue #10). Two seeds per point, one for the slab: its three runs
+      # are 70 % of the profile's CPU time, and one seed keeps the profile
+      # within its 12-minute budget on 2 cores (the comparison then pairs the
+      # slab with the 2D run of the same seed).
       zip:
         dim: [3, 3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2, 3, 3, 3]
         R_over_r: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0]
@@ -50,7 +53,7 @@ profiles:
         revolutions: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 10.0]
         Fr: [0.25, 0.56, 1.0, 1.56, 2.25, 1.0, 1.0, 0.25, 1.0, 2.25, 1.0, 1.0, 0.25, 1.0, 2.25]
         J: [0.3, 0.3, 0.3, 0.3, 0.3, 0.2, 0.4, 0.3, 0.3, 0.3, 0.2, 0.4, 0.3, 0.3, 0.3]
-      replicates: 2
+      replicates: [2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1, 1, 1]
       seed: 1
   paper: {}
 stages: [simulate, analyse, aggregate]

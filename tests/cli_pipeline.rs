@@ -426,3 +426,61 @@ fn completions_man_page_and_version_come_from_the_cli_definitions() {
         "an unknown shell is a usage error"
     );
 }
+
+#[test]
+fn replicates_per_zipped_point() {
+    let d = fresh_dir("reps");
+    std::fs::write(
+        d.join("pipeline.yaml"),
+        "experiments: [experiments/walkers.yaml]\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("experiments/walkers.yaml"),
+        "name: w\nstudy: random_walkers\nparameters: {walkers: 50, steps: 10, frame_every: 5}\ngrid:\n  zip:\n    D: [1.0e-3, 2.0e-3]\n  replicates: [2, 1]\n  seed: 7\nstages: [simulate]\n",
+    )
+    .unwrap();
+    let o = repro(&d)
+        .args(["status", "--format", "json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let tasks = v.as_array().or_else(|| v["tasks"].as_array()).unwrap();
+    let mut ids: Vec<&str> = tasks.iter().filter_map(|t| t["id"].as_str()).collect();
+    ids.sort();
+    // the first point has two seeds, the second one; ids carry rep= for both
+    assert_eq!(
+        ids,
+        [
+            "w/D=0.001,rep=0/simulate",
+            "w/D=0.001,rep=1/simulate",
+            "w/D=0.002,rep=0/simulate"
+        ]
+    );
+    // a list that does not match the zip, a zero and a list without zip
+    for (grid, needle) in [
+        (
+            "  zip:\n    D: [1.0e-3, 2.0e-3]\n  replicates: [2]\n",
+            "1 counts for 2 zipped points",
+        ),
+        (
+            "  zip:\n    D: [1.0e-3, 2.0e-3]\n  replicates: [2, 0]\n",
+            "`grid.replicates`: expected an integer ≥ 1",
+        ),
+        (
+            "  cartesian:\n    D: [1.0e-3]\n  replicates: [2]\n",
+            "this grid has no `zip`",
+        ),
+        (
+            "  cartesian:\n    D: [1.0e-3]\n  replicates: 0\n",
+            "expected an integer ≥ 1",
+        ),
+    ] {
+        let err = spec_errors(
+            "experiments: [experiments/walkers.yaml]\n",
+            &format!("name: w\nstudy: random_walkers\ngrid:\n{grid}stages: [simulate]\n"),
+        );
+        assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
+    }
+}

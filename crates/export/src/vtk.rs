@@ -37,6 +37,8 @@ pub enum ExportError {
 }
 
 /// A wall as the engine sees it (unbounded); drawn over the particles' extent.
+/// Its own type, not the scenario's `WallKind`: the export reads what a run
+/// recorded (`run.json`) and must not depend on the scenario format.
 #[derive(Clone, Debug, PartialEq)]
 pub enum WallGeometry {
     Plane {

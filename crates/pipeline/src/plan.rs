@@ -94,7 +94,7 @@ fn points(e: &Experiment, grid: &Grid) -> Vec<(Vec<(String, Param)>, u64)> {
                 .map(|(n, v)| (n.clone(), v[z].clone()))
                 .collect();
             point.extend(c.iter().cloned());
-            for rep in 0..grid.replicates {
+            for rep in 0..grid.replicates_of(z) {
                 out.push((point.clone(), rep));
             }
         }
@@ -177,7 +177,7 @@ pub fn plan<'s>(
                             .iter()
                             .map(|(k, v)| format!("{k}={}", v.label()))
                             .collect();
-                        if grid.replicates > 1 {
+                        if grid.max_replicates() > 1 {
                             label.push(format!("rep={rep}"));
                         }
                         let label = if label.is_empty() {

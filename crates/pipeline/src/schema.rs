@@ -63,7 +63,7 @@ fn study_schema(s: &dyn Study) -> Value {
     let list = json!({"type": "object", "additionalProperties": false, "properties": lists});
     let grid = json!({
         "type": "object", "additionalProperties": false,
-        "properties": {"cartesian": list, "zip": list, "replicates": {"type": "integer", "minimum": 1}, "seed": {"type": "integer", "minimum": 0}}
+        "properties": {"cartesian": list, "zip": list, "replicates": {"oneOf": [{"type": "integer", "minimum": 1}, {"type": "array", "items": {"type": "integer", "minimum": 1}}]}, "seed": {"type": "integer", "minimum": 0}}
     });
     let mut profile = props.clone();
     profile.insert("grid".into(), grid.clone());

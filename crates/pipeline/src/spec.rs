@@ -14,8 +14,29 @@ pub struct Grid {
     pub zip: Vec<(String, Vec<Param>)>,
     /// Every combination.
     pub cartesian: Vec<(String, Vec<Param>)>,
+    /// Replicates of every point (seeds `seed`, `seed + 1`, …).
     pub replicates: u64,
+    /// Or, with `zip`, one count per zipped point (`replicates: [2, 2, 1]`):
+    /// a costly point can run fewer seeds than the cheap ones.
+    pub replicates_per_zip: Option<Vec<u64>>,
     pub seed: u64,
+}
+
+impl Grid {
+    /// Replicates of zipped point `z` (every point when there is no zip).
+    pub fn replicates_of(&self, z: usize) -> u64 {
+        self.replicates_per_zip
+            .as_ref()
+            .and_then(|r| r.get(z).copied())
+            .unwrap_or(self.replicates)
+    }
+    /// The most replicates of any point: task ids carry `rep=` when it is > 1.
+    pub fn max_replicates(&self) -> u64 {
+        self.replicates_per_zip
+            .as_ref()
+            .and_then(|r| r.iter().copied().max())
+            .unwrap_or(self.replicates)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -296,7 +317,61 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
             );
         }
     }
-    g.replicates = m.u64_opt("replicates", p).unwrap_or(1).max(1);
+    match m.get("replicates") {
+        None => g.replicates = 1,
+        Some(r) if r.as_seq().is_some() => {
+            let counts: Vec<Option<u64>> = r
+                .as_seq()
+                .unwrap_or_default()
+                .iter()
+                .map(|x| match x.value {
+                    Value::Int(i) if i >= 1 => Some(i as u64),
+                    _ => {
+                        p.node(
+                            x,
+                            &format!("{path}.replicates"),
+                            format!("expected an integer ≥ 1, found {}", x.kind()),
+                        );
+                        None
+                    }
+                })
+                .collect();
+            if g.zip.is_empty() {
+                p.node(
+                    r,
+                    &format!("{path}.replicates"),
+                    "a list of replicates gives one count per zipped point: this grid has no `zip`",
+                );
+            } else if counts.len() != nzip {
+                p.node(
+                    r,
+                    &format!("{path}.replicates"),
+                    format!(
+                        "{} counts for {nzip} zipped points: give one per point (or one integer for all)",
+                        counts.len()
+                    ),
+                );
+            }
+            if counts.iter().all(|c| c.is_some()) {
+                g.replicates_per_zip = Some(counts.into_iter().flatten().collect());
+            }
+            g.replicates = 1;
+        }
+        Some(r) => match r.value {
+            Value::Int(i) if i >= 1 => g.replicates = i as u64,
+            _ => {
+                p.node(
+                    r,
+                    &format!("{path}.replicates"),
+                    format!(
+                        "expected an integer ≥ 1 (or a list, one per zipped point), found {}",
+                        r.kind()
+                    ),
+                );
+                g.replicates = 1;
+            }
+        },
+    }
     g.seed = m.u64_opt("seed", p).unwrap_or(0);
     m.finish(p);
     g

@@ -83,6 +83,20 @@ fn with_plan(
     f(&l, &plan, &cache)
 }
 
+/// The status of task `id`; else a " (did you mean …?)" hint naming the
+/// nearest id (empty when none is near).
+fn find_task<'a>(
+    st: &'a [pipeline::TaskStatus],
+    id: &str,
+) -> Result<&'a pipeline::TaskStatus, String> {
+    st.iter().find(|s| s.id == id).ok_or_else(|| {
+        let ids: Vec<&str> = st.iter().map(|s| s.id.as_str()).collect();
+        yamlcheck::suggest(id, &ids)
+            .map(|c| format!(" (did you mean {c}?)"))
+            .unwrap_or_default()
+    })
+}
+
 /// The stored outputs (name → object path) of a fresh task, for commands that
 /// read a task's files (`export`); an unknown, stale or missing task is an
 /// error that says so.
@@ -94,16 +108,15 @@ pub fn with_task_outputs(
 ) -> Result<i32> {
     with_plan(file, profile, |_, plan, cache| {
         let st = pipeline::status(plan, cache);
-        let Some(s) = st.iter().find(|s| s.id == task) else {
-            let ids: Vec<&str> = st.iter().map(|s| s.id.as_str()).collect();
-            let hint = yamlcheck::suggest(task, &ids)
-                .map(|c| format!(" (did you mean {c}?)"))
-                .unwrap_or_default();
-            eprintln!(
-                "error: {task} is neither a directory nor a task of profile {}{hint}",
-                plan.profile
-            );
-            return Ok(2);
+        let s = match find_task(&st, task) {
+            Ok(s) => s,
+            Err(hint) => {
+                eprintln!(
+                    "error: {task} is neither a directory nor a task of profile {}{hint}",
+                    plan.profile
+                );
+                return Ok(2);
+            }
         };
         let record = s.key.as_deref().and_then(|k| cache.record(k));
         let Some(record) = record.filter(|_| s.state == State::Fresh) else {
@@ -414,12 +427,12 @@ pub fn explain(file: &Path, profile: Option<String>, task: &str) -> Result<i32> 
 
 fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
     let st = pipeline::status(plan, cache);
-    let Some(s) = st.iter().find(|s| s.id == task) else {
-        let ids: Vec<&str> = st.iter().map(|s| s.id.as_str()).collect();
-        let hint = yamlcheck::suggest(task, &ids)
-            .map(|c| format!(" (did you mean {c}?)"))
-            .unwrap_or_default();
-        bail!("no task {task} in profile {}{hint}", plan.profile);
+    let s = match find_task(&st, task) {
+        Ok(s) => s,
+        Err(hint) => {
+            eprintln!("error: no task {task} in profile {}{hint}", plan.profile);
+            return Ok(2);
+        }
     };
     println!(
         "task   {}\nstage  {}\nstate  {}{}",
