@@ -203,7 +203,10 @@ fn a_concurrent_run_is_refused_with_the_lock_holder() {
 }
 
 fn spec_errors(pipeline: &str, experiment: &str) -> String {
-    let d = fresh_dir(&format!("spec{}", pipeline.len() + experiment.len()));
+    // one directory per call: tests run in parallel
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let d = fresh_dir(&format!("spec{k}"));
     std::fs::write(d.join("pipeline.yaml"), pipeline).unwrap();
     std::fs::write(d.join("experiments/walkers.yaml"), experiment).unwrap();
     let o = repro(&d).arg("run").output().unwrap();
@@ -483,4 +486,116 @@ fn replicates_per_zipped_point() {
         );
         assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
     }
+}
+
+#[test]
+fn names_and_report_paths_cannot_escape_the_workspace() {
+    let outside = std::env::temp_dir().join(format!("repro-escape-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&outside);
+    let exp = |name: &str| format!("name: {name}\nstudy: random_walkers\nstages: [simulate]\n");
+    for (pipeline, experiment, needle) in [
+        (
+            format!(
+                "experiments: [experiments/walkers.yaml]\nreport: {}\n",
+                outside.display()
+            ),
+            exp("w"),
+            "pipeline.yaml:2:9: `report`: ",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\nreport: ../report\n".to_string(),
+            exp("w"),
+            "must be a relative path inside the workspace (no absolute path, no `..`)",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\nreport: results/r\n".to_string(),
+            exp("w"),
+            "must not be inside `.repro/` or `results/`",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\nreport: .\n".to_string(),
+            exp("w"),
+            "not the workspace itself",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\n".to_string(),
+            exp("../escape"),
+            "walkers.yaml:1:7: `name`: `../escape` is not a plain name",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\n".to_string(),
+            exp("./w"),
+            "`./w` is not a plain name",
+        ),
+        (
+            "experiments: [experiments/walkers.yaml]\n".to_string(),
+            exp("/tmp/x"),
+            "`/tmp/x` is not a plain name",
+        ),
+    ] {
+        let err = spec_errors(&pipeline, &experiment);
+        assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
+    }
+    assert!(
+        !outside.exists(),
+        "nothing may be written outside the workspace"
+    );
+}
+
+#[test]
+fn gc_dry_run_lists_and_gc_removes_obsolete_objects_and_dead_tmp_dirs() {
+    let d = fresh_dir("gc");
+    walkers(&d, "1.0e-3, 2.0e-3", 50, 50);
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // one grid value dropped: its tasks' objects and records are obsolete
+    // (the run re-makes the aggregate, whose inputs changed)
+    walkers(&d, "1.0e-3", 50, 50);
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // a task directory left by a killed process of this host (pid 2^22 + 1
+    // is above Linux's pid_max default) and one of another host
+    let tmp = d.join(".repro/tmp");
+    let host = pipeline::cache::hostname();
+    let dead = tmp.join(format!("{}.{host}.4194305", "ab".repeat(32)));
+    let other = tmp.join(format!("{}.elsewhere.example.1", "cd".repeat(32)));
+    for t in [&dead, &other] {
+        std::fs::create_dir_all(t).unwrap();
+        std::fs::write(t.join("frames.parquet"), b"half").unwrap();
+    }
+    let count = |sub: &str| walk(&d.join(".repro").join(sub)).len();
+    let (objects, records) = (count("objects"), count("tasks"));
+    let o = repro(&d).args(["gc", "--dry-run"]).output().unwrap();
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{said}");
+    let dead_name = dead.file_name().unwrap().to_string_lossy().to_string();
+    assert!(
+        said.lines()
+            .any(|l| l.starts_with("would remove ")
+                && l.ends_with(&format!(".repro/tmp/{dead_name}"))),
+        "{said}"
+    );
+    assert!(!said.contains("elsewhere"), "{said}");
+    assert!(
+        said.lines().any(|l| l.starts_with("would remove objects=")),
+        "{said}"
+    );
+    assert_eq!(
+        (count("objects"), count("tasks")),
+        (objects, records),
+        "a dry run removes nothing"
+    );
+    assert!(dead.exists());
+    let o = repro(&d).arg("gc").output().unwrap();
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains("tmp=1"), "{said}");
+    assert!(!dead.exists() && other.exists());
+    assert!(
+        count("objects") < objects && count("tasks") < records,
+        "{said}"
+    );
+    // what the current grid needs is kept: the next run is all cached
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(last_line(&o).starts_with("ran=0 "), "{}", last_line(&o));
 }

@@ -113,11 +113,38 @@ pub struct GcReport {
     pub removed_objects: usize,
     pub removed_records: usize,
     pub kept_objects: usize,
+    /// Temporary task directories of processes of this host that are no
+    /// longer running (a killed run leaves its task's directory behind).
+    pub removed_tmp: usize,
+    /// What was (or, in a dry run, would be) removed, in order.
+    pub paths: Vec<std::path::PathBuf>,
+}
+
+/// Whether `.repro/tmp/<key>.<host>.<pid>` belongs to a process of this host
+/// that is no longer running (keys are hex, so the host is what lies between
+/// the first and the last dot). Directories of other hosts are left alone:
+/// from here, nothing says whether their process still runs.
+fn stale_tmp(name: &str) -> bool {
+    let (Some(first), Some(last)) = (name.find('.'), name.rfind('.')) else {
+        return false;
+    };
+    if first >= last {
+        return false;
+    }
+    let (host, pid) = (&name[first + 1..last], &name[last + 1..]);
+    let Ok(pid) = pid.parse::<u32>() else {
+        return false;
+    };
+    host == crate::cache::hostname()
+        && pid != std::process::id()
+        && !std::path::Path::new(&format!("/proc/{pid}")).exists()
 }
 
 /// Remove every object and record that no fresh task of `plans` (one per
-/// profile) uses. The caller holds the lock and has checked its inputs.
-pub fn gc(cache: &Cache, plans: &[Plan]) -> Result<GcReport, PipelineError> {
+/// profile) uses, and the temporary directories of dead processes; with
+/// `dry_run`, only list them. The caller holds the lock and has checked its
+/// inputs.
+pub fn gc(cache: &Cache, plans: &[Plan], dry_run: bool) -> Result<GcReport, PipelineError> {
     let mut keep = BTreeSet::new();
     let mut live_keys = BTreeSet::new();
     for plan in plans {
@@ -140,8 +167,11 @@ pub fn gc(cache: &Cache, plans: &[Plan]) -> Result<GcReport, PipelineError> {
     };
     for (h, p) in cache.objects() {
         if !keep.contains(&h) {
-            std::fs::remove_file(&p).map_err(io(&p))?;
+            if !dry_run {
+                std::fs::remove_file(&p).map_err(io(&p))?;
+            }
             rep.removed_objects += 1;
+            rep.paths.push(p);
         }
     }
     let tasks = cache.dir.join("tasks");
@@ -152,8 +182,27 @@ pub fn gc(cache: &Cache, plans: &[Plan]) -> Result<GcReport, PipelineError> {
             .trim_end_matches(".json")
             .to_string();
         if !live_keys.contains(&name) {
-            std::fs::remove_file(e.path()).map_err(io(&e.path()))?;
+            if !dry_run {
+                std::fs::remove_file(e.path()).map_err(io(&e.path()))?;
+            }
             rep.removed_records += 1;
+            rep.paths.push(e.path());
+        }
+    }
+    let tmp = cache.dir.join("tmp");
+    if let Ok(rd) = std::fs::read_dir(&tmp) {
+        let mut stale: Vec<std::path::PathBuf> = rd
+            .flatten()
+            .filter(|e| stale_tmp(&e.file_name().to_string_lossy()))
+            .map(|e| e.path())
+            .collect();
+        stale.sort();
+        for p in stale {
+            if !dry_run {
+                std::fs::remove_dir_all(&p).map_err(io(&p))?;
+            }
+            rep.removed_tmp += 1;
+            rep.paths.push(p);
         }
     }
     Ok(rep)

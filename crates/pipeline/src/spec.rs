@@ -80,6 +80,43 @@ impl SpecError {
     }
 }
 
+/// An experiment name is one path component of `results/<name>/` and the
+/// first part of its task ids: letters, digits, `_`, `-` and `.`, starting
+/// with a letter or digit (so no `/`, `..`, absolute path or hidden name can
+/// publish outside `results/` or into another experiment's directory).
+fn plain_name(name: &str) -> Result<(), String> {
+    let ok_char = |c: char| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.');
+    if name.starts_with(|c: char| c.is_ascii_alphanumeric()) && name.chars().all(ok_char) {
+        Ok(())
+    } else {
+        Err(format!(
+            "`{name}` is not a plain name: use letters, digits, `_`, `-` and `.`, starting with a letter or digit (it names results/<name>/ and the task ids)"
+        ))
+    }
+}
+
+/// The report directory must lie inside the workspace and be its own: a
+/// relative path without `..`, not the workspace itself, not under `.repro/`
+/// or `results/` (the report step removes stale figures from its directory).
+fn workspace_dir(dir: &str) -> Result<(), String> {
+    use std::path::Component;
+    let path = Path::new(dir);
+    let parts: Vec<Component> = path
+        .components()
+        .filter(|c| *c != Component::CurDir)
+        .collect();
+    let why = if path.is_absolute() || parts.iter().any(|c| !matches!(c, Component::Normal(_))) {
+        "must be a relative path inside the workspace (no absolute path, no `..`)"
+    } else if parts.is_empty() {
+        "must be a directory of its own, not the workspace itself"
+    } else if matches!(parts[0], Component::Normal(s) if s == ".repro" || s == "results") {
+        "must not be inside `.repro/` or `results/`"
+    } else {
+        return Ok(());
+    };
+    Err(format!("`{dir}` {why}"))
+}
+
 fn param_of(n: &Node) -> Option<Param> {
     match &n.value {
         Value::Int(i) => Some(Param::Int(*i)),
@@ -157,7 +194,12 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
             }
             default_profile = d.to_string();
         }
-        report = m.str_opt("report", &mut p).map(|r| root.join(r));
+        if let Some(r) = m.str_opt("report", &mut p) {
+            match workspace_dir(r) {
+                Ok(()) => report = Some(root.join(r)),
+                Err(why) => p.node(m.get("report").unwrap(), "report", why),
+            }
+        }
         m.allow(&["settings"]);
         match m.get("experiments") {
             None => p.node(&doc, "experiments", "missing required key"),
@@ -451,6 +493,11 @@ fn load_experiment(
         return Err(p);
     };
     let name = m.str("name", &mut p).unwrap_or("").to_string();
+    if !name.is_empty() {
+        if let Err(why) = plain_name(&name) {
+            p.node(m.get("name").unwrap(), "name", why);
+        }
+    }
     let study_names: Vec<&str> = studies.iter().map(|s| s.name()).collect();
     let study = match m.str("study", &mut p) {
         Some(s) if study_names.contains(&s) => s.to_string(),

@@ -115,12 +115,17 @@ enum Cmd {
     Completions { shell: clap_complete::Shell },
     /// Print the man page (roff), generated from these definitions.
     Man,
-    /// Delete stored objects and records no profile's current tasks use.
+    /// Delete stored objects and records no profile's current tasks use (or,
+    /// with --profile, that profile's), and temporary task directories left
+    /// by processes of this host that are no longer running.
     Gc {
         #[arg(default_value = "pipeline.yaml")]
         pipeline: PathBuf,
         #[arg(long)]
         profile: Option<String>,
+        /// List what would be removed; remove nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Regenerate the report (report/index.html, figures/, README.md) from
     /// results/ — cached: nothing is redrawn when results/ did not change.
@@ -238,7 +243,11 @@ fn main() {
             .render(&mut std::io::stdout())
             .map(|_| 0)
             .map_err(Into::into),
-        Cmd::Gc { pipeline, profile } => pipe::gc(&pipeline, profile),
+        Cmd::Gc {
+            pipeline,
+            profile,
+            dry_run,
+        } => pipe::gc(&pipeline, profile, dry_run),
         Cmd::Report { pipeline, open } => report_cmd::run(&pipeline, open),
         Cmd::Sim {
             scenario,

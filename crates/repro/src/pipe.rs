@@ -642,7 +642,7 @@ pub fn verify_archive(file: &Path) -> Result<i32> {
     }
 }
 
-pub fn gc(file: &Path, profile: Option<String>) -> Result<i32> {
+pub fn gc(file: &Path, profile: Option<String>, dry_run: bool) -> Result<i32> {
     let l = match load(file)? {
         Ok(l) => l,
         Err(code) => return Ok(code),
@@ -667,10 +667,16 @@ pub fn gc(file: &Path, profile: Option<String>) -> Result<i32> {
         .zip(holders.iter_mut())
         .map(|(p, h)| pipeline::plan(&l.spec, &l.studies, p, h, Some(&report)))
         .collect();
-    let r = pipeline::maintain::gc(&cache, &plans)?;
+    let r = pipeline::maintain::gc(&cache, &plans, dry_run)?;
+    let verb = if dry_run { "would remove" } else { "removed" };
+    if dry_run {
+        for p in &r.paths {
+            println!("would remove {}", p.display());
+        }
+    }
     println!(
-        "removed objects={} records={} kept objects={}",
-        r.removed_objects, r.removed_records, r.kept_objects
+        "{verb} objects={} records={} tmp={} kept objects={}",
+        r.removed_objects, r.removed_records, r.removed_tmp, r.kept_objects
     );
     Ok(0)
 }
