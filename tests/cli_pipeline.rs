@@ -599,3 +599,72 @@ fn gc_dry_run_lists_and_gc_removes_obsolete_objects_and_dead_tmp_dirs() {
     let o = repro(&d).arg("run").output().unwrap();
     assert!(last_line(&o).starts_with("ran=0 "), "{}", last_line(&o));
 }
+
+/// Flip one byte in the middle of the stored output `name` of task `id`.
+fn corrupt_output(d: &Path, id: &str, name: &str) -> String {
+    for p in walk(&d.join(".repro/tasks")) {
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        if r["id"] == id {
+            let h = r["outputs"][name].as_str().unwrap().to_string();
+            let obj = d.join(".repro/objects").join(&h[..2]).join(&h);
+            let mut b = std::fs::read(&obj).unwrap();
+            let mid = b.len() / 2;
+            b[mid] ^= 1;
+            std::fs::write(&obj, b).unwrap();
+            return h;
+        }
+    }
+    panic!("no record of {id}");
+}
+
+#[test]
+fn a_corrupt_stored_object_is_never_read_or_published_and_is_made_anew() {
+    let d = fresh_dir("corrupt");
+    walkers(&d, "1.0e-3, 2.0e-3", 50, 50);
+    let o = repro(&d).arg("run").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = std::fs::read(d.join("results/walkers/summary.parquet")).unwrap();
+
+    // a damaged frames object under an analysis that runs (seen: D = 0.0618
+    // for a true 9.7e-4, exit 0): dropped, the simulation re-made first
+    let sim = "walkers/D=0.001,rep=0/simulate";
+    let h = corrupt_output(&d, sim, "frames.parquet");
+    let o = repro(&d)
+        .args(["run", "--force", "--only", "walkers/D=0.001,rep=0/analyse"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!(
+            "input {h} from {sim} is corrupt: dropped, {sim} runs again"
+        )),
+        "{err}"
+    );
+    assert!(err.contains(&format!("done   {sim}")), "{err}");
+    assert!(
+        last_line(&o).starts_with("ran=2 cached=0 failed=0"),
+        "{}",
+        last_line(&o)
+    );
+    let o = repro(&d).arg("verify").output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("corrupt=0"));
+
+    // a damaged published table whose results/ copy is gone: not published,
+    // its task runs again and publishes the same bytes
+    let h = corrupt_output(&d, "walkers/aggregate", "summary.parquet");
+    std::fs::remove_file(d.join("results/walkers/summary.parquet")).unwrap();
+    let o = repro(&d).arg("run").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("walkers/aggregate: stored output {h} is corrupt")),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(d.join("results/walkers/summary.parquet")).unwrap(),
+        summary,
+        "the re-made table is the same bytes"
+    );
+}

@@ -285,6 +285,37 @@ impl Cache {
         Ok(())
     }
 
+    /// Whether the stored object's bytes still hash to its name (a missing
+    /// object counts as corrupt).
+    pub fn object_intact(&self, hash: &str) -> bool {
+        store::hash_file(&self.object_path(hash)).is_ok_and(|h| h == hash)
+    }
+
+    /// Drop a corrupt object: the file, and every record that names it as
+    /// an output (so its task runs again and makes it anew). Returns the ids
+    /// of those tasks.
+    pub fn drop_corrupt(&self, hash: &str) -> Vec<String> {
+        let _ = std::fs::remove_file(self.object_path(hash));
+        let mut ids = vec![];
+        if let Ok(rd) = std::fs::read_dir(self.dir.join("tasks")) {
+            let mut paths: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
+            paths.sort();
+            for p in paths {
+                let Ok(r) = std::fs::read_to_string(&p)
+                    .map_err(|_| ())
+                    .and_then(|t| TaskRecord::parse(&t).map_err(|_| ()))
+                else {
+                    continue;
+                };
+                if r.outputs.values().any(|h| h == hash) {
+                    let _ = std::fs::remove_file(&p);
+                    ids.push(r.id);
+                }
+            }
+        }
+        ids
+    }
+
     /// Every object hash referenced by a record.
     pub fn referenced(&self) -> std::collections::BTreeSet<String> {
         let mut set = std::collections::BTreeSet::new();

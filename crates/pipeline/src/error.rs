@@ -18,4 +18,8 @@ pub enum PipelineError {
     Object { hash: String, message: String },
     #[error(transparent)]
     Lock(#[from] crate::cache::LockError),
+    /// A stored object whose bytes no longer hash to its name: it must not
+    /// be published or read; its task runs again to make it anew.
+    #[error("stored object {hash} is corrupt: its bytes no longer match its hash")]
+    Corrupt { hash: String },
 }

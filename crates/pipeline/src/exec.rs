@@ -203,6 +203,9 @@ pub enum Outcome {
 
 /// Receives progress of a run (the CLI draws bars or plain log lines).
 pub trait Observer: Sync {
+    /// Something the user should know that is not a task's outcome (a
+    /// corrupt stored object that is being re-made).
+    fn notice(&self, _message: &str) {}
     fn started(&self, _id: &str, _threads: usize) {}
     fn progress(&self, _id: &str, _fraction: f64) {}
     fn finished(&self, _id: &str, _outcome: &Outcome) {}
@@ -452,6 +455,10 @@ fn publish(
             path: src.display().to_string(),
             source,
         })?;
+        // hash on read: damaged bytes are never published
+        if store::hash_bytes(&bytes) != *h {
+            return Err(PipelineError::Corrupt { hash: h.clone() });
+        }
         store::write_atomic(&dest, &bytes)?;
         store::write_atomic(&pdest, prov.as_bytes())?;
         published.push(dest);
@@ -476,8 +483,20 @@ pub fn run_and_publish(
 ) -> Result<(BTreeMap<String, String>, bool, Vec<PathBuf>), PipelineError> {
     let key = parts.key();
     if let Some(rec) = cached {
-        let published = publish(plan, k, &rec, cache, root, false)?;
-        return Ok((rec.outputs, false, published));
+        match publish(plan, k, &rec, cache, root, false) {
+            Ok(published) => return Ok((rec.outputs, false, published)),
+            // a damaged output: drop it (and its record) and make it anew below
+            Err(PipelineError::Corrupt { hash }) => {
+                cache.drop_corrupt(&hash);
+                if let Some(o) = opts.notice {
+                    o(&format!(
+                        "{}: stored output {hash} is corrupt: dropped, the task runs again",
+                        plan.tasks[k].id
+                    ));
+                }
+            }
+            Err(e) => return Err(e),
+        }
     }
     // the stage reads its inputs from the store (the finale's are files in results/)
     let inputs: Vec<Input> = inputs
@@ -544,6 +563,11 @@ impl Executor for LocalExecutor {
             running: usize,
             stop: bool,
             summary: RunSummary,
+            /// Tasks re-queued once because an output of theirs was corrupt.
+            repaired: std::collections::BTreeSet<usize>,
+            /// Whether a done task was taken from the cache (for the counts
+            /// when it is re-queued).
+            was_cached: Vec<bool>,
         }
         let ready = (0..n).filter(|&k| sel[k] && remaining[k] == 0).collect();
         let shared = Mutex::new(Shared {
@@ -553,6 +577,8 @@ impl Executor for LocalExecutor {
             running: 0,
             stop: false,
             summary: RunSummary::default(),
+            repaired: Default::default(),
+            was_cached: vec![false; n],
         });
         let cv = std::sync::Condvar::new();
         // mark k done or failed and release its dependents
@@ -576,13 +602,38 @@ impl Executor for LocalExecutor {
                             );
                             stack.push((c, false));
                         }
-                    } else {
+                    } else if matches!(g.slots[c], Slot::Waiting) && g.remaining[c] > 0 {
+                        // (a re-made task's dependants that already ran are
+                        // not waiting for it)
                         g.remaining[c] -= 1;
-                        if g.remaining[c] == 0 && matches!(g.slots[c], Slot::Waiting) {
+                        if g.remaining[c] == 0 {
                             g.ready.insert(c);
                         }
                     }
                 }
+            }
+        };
+        // run task j again (an output of it was corrupt) before `waiting`,
+        // which is back to Waiting: everything waiting for j waits again
+        let requeue = |g: &mut Shared, j: usize, waiting: usize| {
+            if matches!(g.slots[j], Slot::Done(_)) {
+                // counted once, when it finishes again
+                if g.was_cached[j] {
+                    g.summary.cached -= 1;
+                } else {
+                    g.summary.ran -= 1;
+                }
+                g.slots[j] = Slot::Waiting;
+                g.ready.insert(j);
+                for &c in &dependents[j] {
+                    if matches!(g.slots[c], Slot::Waiting) {
+                        g.remaining[c] += 1;
+                        g.ready.remove(&c);
+                    }
+                }
+            } else {
+                g.remaining[waiting] += 1;
+                g.ready.remove(&waiting);
             }
         };
         std::thread::scope(|s| {
@@ -633,6 +684,56 @@ impl Executor for LocalExecutor {
                         } else {
                             cache.record(&key)
                         };
+                        // the inputs of a task that runs are read: check their
+                        // bytes first; a corrupt one is dropped and its
+                        // producer re-queued, and this task waits for it
+                        if record.is_none() && t.stage.scope() != Scope::Finale {
+                            let corrupt: Vec<(String, String)> = parts
+                                .inputs
+                                .iter()
+                                .filter(|(_, h)| !cache.object_intact(h))
+                                .map(|(from, h)| {
+                                    let producer = from.split_once(':').map_or(from.as_str(), |p| p.0);
+                                    (producer.to_string(), h.clone())
+                                })
+                                .collect();
+                            if !corrupt.is_empty() {
+                                for (producer, h) in &corrupt {
+                                    cache.drop_corrupt(h);
+                                    obs.notice(&format!(
+                                        "{}: input {h} from {producer} is corrupt: dropped, {producer} runs again",
+                                        t.id
+                                    ));
+                                }
+                                let mut g = shared.lock().unwrap();
+                                g.running -= 1;
+                                g.slots[k] = Slot::Waiting;
+                                let mut give_up = None;
+                                for (producer, _) in &corrupt {
+                                    let j = plan.tasks.iter().position(|x| x.id == *producer);
+                                    match j {
+                                        Some(j) if g.repaired.insert(j) || !matches!(g.slots[j], Slot::Done(_)) => {
+                                            requeue(&mut g, j, k);
+                                        }
+                                        _ => {
+                                            give_up = Some(format!(
+                                                "input from {producer} is corrupt again after it was re-made"
+                                            ))
+                                        }
+                                    }
+                                }
+                                if let Some(e) = give_up {
+                                    g.summary.failed += 1;
+                                    let log = cache.failed_path(&key);
+                                    let _ = std::fs::write(&log, format!("{e}\n"));
+                                    g.summary.failures.push((t.id.clone(), e.clone(), log));
+                                    obs.finished(&t.id, &Outcome::Failed(e));
+                                    settle(&mut g, k, None);
+                                }
+                                cv.notify_all();
+                                continue;
+                            }
+                        }
                         let cached = record.is_some();
                         // kept for a failed republish (its dependants still go on)
                         let outputs = record.as_ref().map(|r| r.outputs.clone());
@@ -653,12 +754,14 @@ impl Executor for LocalExecutor {
                                 progress: &progress,
                                 git_commit: commit.as_deref(),
                                 commit: true,
+                                notice: Some(&|m: &str| obs.notice(m)),
                             },
                         );
                         let mut g = shared.lock().unwrap();
                         g.running -= 1;
                         match r {
                             Ok((o, ran, published)) => {
+                                g.was_cached[k] = !ran;
                                 if ran {
                                     g.summary.ran += 1;
                                 } else {

@@ -91,6 +91,7 @@ pub fn rerun_sample(
                 progress: &|_| {},
                 git_commit: None,
                 commit: false,
+                notice: None,
             },
         )?;
         ran += 1;

@@ -36,6 +36,8 @@ pub struct RunTask<'a> {
     /// Write the outputs into the store and the record (false: `verify
     /// --rerun`, which only compares hashes).
     pub commit: bool,
+    /// Where to say that a corrupt stored output is being re-made.
+    pub notice: Option<&'a (dyn Fn(&str) + Sync)>,
 }
 
 pub(crate) fn now() -> f64 {

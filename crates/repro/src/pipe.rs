@@ -172,6 +172,14 @@ impl Progress {
 }
 
 impl Observer for Progress {
+    fn notice(&self, message: &str) {
+        match &self.multi {
+            Some(m) => {
+                let _ = m.println(format!("notice {message}"));
+            }
+            None => eprintln!("notice {message}"),
+        }
+    }
     fn started(&self, id: &str, threads: usize) {
         match &self.multi {
             Some(m) => {

@@ -121,6 +121,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
             progress: &|_| {},
             git_commit: commit.as_deref(),
             commit: true,
+            notice: Some(&|m: &str| eprintln!("notice {m}")),
         },
     )
     .map_err(|e| anyhow::anyhow!("report: {e}"))?;
