@@ -248,3 +248,106 @@ fn yaml_syntax_error_has_a_position() {
         "{err}"
     );
 }
+
+/// Scenarios that would simulate nothing or nonsense, or exhaust the
+/// machine, are input errors (exit 2) that say what is wrong, found before
+/// anything is allocated or run (issue #15; each was seen to exit 0, hang,
+/// abort on memory or fail with a misleading message).
+#[test]
+fn scenarios_that_simulate_nothing_or_exhaust_the_machine_are_refused() {
+    let packing = |count: &str, size: &str| {
+        GOOD.replace(
+            "particles:\n  - {id: 0, position: [-0.0051, 0.0, 0.0], velocity: [1.5, 0.0, 0.0], radius: 0.005, material: steel}\n  - {id: 1, position: [0.0051, 0.0, 0.0], velocity: [-1.5, 0.0, 0.0], radius: 0.005, material: steel}\n",
+            &format!("packing:\n  - {{count: {count}, seed: 1, region: {{type: box, lo: [0, 0, 0], hi: [1, 1, 1]}}, size: {size}}}\n"),
+        )
+    };
+    assert!(packing("1", "{distribution: mono, radius: 0.001}").contains("packing:"));
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "short",
+            GOOD.replace("duration: 1.0e-4", "duration: 1.0e-9"),
+            "is shorter than one time step (2.0000e-8 s): the run would simulate nothing",
+        ),
+        (
+            "steps",
+            GOOD.replace("dt: 2.0e-8", "dt: 1.0e-300"),
+            "particle-steps for 2 particles: above the limit of 1e13",
+        ),
+        (
+            "forever",
+            GOOD.replace("duration: 1.0e-4", "duration: 1.0e308"),
+            "above the limit of 1e13",
+        ),
+        (
+            "frames",
+            GOOD.replace("duration: 1.0e-4", "duration: 1.0")
+                .replace("frames_every: 1.0e-7", "frames_every: 1.0e-12"),
+            "GB of frames: above the limit of 100 GB",
+        ),
+        (
+            "thickness",
+            GOOD.replace("walls: []", "walls: []\nthickness: 0.01"),
+            "`thickness`: only used with `mass_model: disk`",
+        ),
+        (
+            "axis",
+            GOOD.replace(
+                "walls: []",
+                "walls: [{type: cylinder, point: [0, 0, 0], axis: [0, 0, 0], radius: 0.1}]",
+            ),
+            "`walls[0].axis`: must not be zero",
+        ),
+        (
+            "outside",
+            GOOD.replace(
+                "walls: []",
+                "walls: [{type: plane, point: [0, 0, 0], normal: [1, 0, 0]}]",
+            ),
+            "particle 0 starts outside or across walls[0]",
+        ),
+        (
+            "count",
+            packing("1000000000000", "{distribution: mono, radius: 0.001}"),
+            "count 1000000000000 cannot fit",
+        ),
+        (
+            "spread",
+            packing(
+                "100",
+                "{distribution: truncated_lognormal, mean: 0.001, std_over_mean: 100}",
+            ),
+            "the insertion grid would have",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        let (code, err) = bad(name, &text);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(needle),
+            "{name}: missing {needle:?} in:\n{err}"
+        );
+        assert!(!err.contains("blew up"), "{name}: {err}");
+    }
+}
+
+#[test]
+fn unreadable_scenarios_and_thread_bombs_are_input_errors() {
+    let d = tmp("unreadable");
+    std::fs::write(d.join("binary.yaml"), b"\xff\xfe\x00\x01").unwrap();
+    for f in [d.join("missing.yaml"), d.clone(), d.join("binary.yaml")] {
+        let o = sim(&f, &d.join("out"), 1);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", f.display());
+        assert!(err.contains("cannot read"), "{err}");
+    }
+    let good = d.join("good.yaml");
+    std::fs::write(&good, GOOD).unwrap();
+    let o = sim(&good, &d.join("out"), 100_000);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!d.join("out/frames.parquet").exists());
+}

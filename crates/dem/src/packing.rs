@@ -43,6 +43,14 @@ impl SizeDistribution {
         }
     }
 
+    pub fn r_min(&self) -> f64 {
+        match *self {
+            SizeDistribution::Mono { radius } => radius,
+            SizeDistribution::TruncatedLognormal { r_min, .. } => r_min,
+            SizeDistribution::UniformByVolume { r_min, .. } => r_min,
+        }
+    }
+
     pub fn r_max(&self) -> f64 {
         match *self {
             SizeDistribution::Mono { radius } => radius,

@@ -72,6 +72,10 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
         } => {
             let mut b = rayon::ThreadPoolBuilder::new();
             if let Some(t) = threads {
+                if let Err(e) = crate::check_threads(t) {
+                    eprintln!("error: --threads {e}");
+                    return Ok(2);
+                }
                 b = b.num_threads(t);
             }
             let pool = b.build().context("thread pool")?;

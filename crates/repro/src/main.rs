@@ -176,6 +176,20 @@ enum ExportCmd {
     },
 }
 
+/// A thread count a command may use: 1 to 8 × this machine's cores (more
+/// only costs memory and scheduling; seen: `--threads 100000`).
+pub fn check_threads(n: usize) -> std::result::Result<(), String> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if n == 0 || n > 8 * cores {
+        Err(format!(
+            "{n} threads: give 1 to {} (8 × the {cores} cores of this machine)",
+            8 * cores
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 fn main() {
     // `repro status | head` must end quietly, as any Unix filter does
     #[cfg(unix)]

@@ -245,6 +245,10 @@ pub fn run(
     force: bool,
     dry_run: bool,
 ) -> Result<i32> {
+    if let Some(Err(e)) = jobs.map(crate::check_threads) {
+        eprintln!("error: -j/--jobs {e}");
+        return Ok(2);
+    }
     with_plan(file, profile, |l, plan, cache| {
         run_plan(l, plan, cache, jobs, only, keep_going, force, dry_run)
     })

@@ -77,10 +77,19 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
             eprintln!("error: {} problem(s) in {}", p.len(), file.display());
             return Ok(2);
         }
+        // missing, a directory, not UTF-8: an input error like the others
+        Err(e @ ScenarioError::Io { .. }) => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
         Err(e) => return Err(e.into()),
     };
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
+        if let Err(e) = crate::check_threads(t) {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
         b = b.num_threads(t);
     }
     let pool = b.build().context("thread pool")?;

@@ -64,6 +64,35 @@ impl AnyWorld {
     }
 }
 
+/// Above this many particle-steps a scenario is refused as a mistake (about
+/// 10⁶ s, twelve days, at the engine's 10⁷ particle-steps/s on one core;
+/// the kiln's whole paper profile is 1.7×10¹²).
+pub const MAX_PARTICLE_STEPS: f64 = 1e13;
+/// Above this many bytes of frames a scenario is refused (uncompressed
+/// estimate: 14 columns of 8 bytes per particle per frame).
+pub const MAX_OUTPUT_BYTES: f64 = 1e11;
+const FRAME_BYTES_PER_PARTICLE: f64 = 14.0 * 8.0;
+/// A packing's insertion grid larger than this is refused (24 bytes a cell).
+pub const MAX_PACKING_CELLS: f64 = 1e8;
+/// Memory per particle assumed when checking a scenario against the
+/// machine (state, neighbour list and histories; measured ≈ 0.5–1 kB).
+const BYTES_PER_PARTICLE: f64 = 1000.0;
+
+/// The machine's memory (`MemTotal` of /proc/meminfo), or 16 GB where that
+/// cannot be read.
+fn memory_limit_bytes() -> f64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| {
+            m.lines()
+                .find(|l| l.starts_with("MemTotal:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map(|kb| kb * 1024.0)
+        .unwrap_or(16e9)
+}
+
 impl Scenario {
     /// Build the world; refuses a time step above the stability limit and
     /// overlapping explicit particles (every such problem at once).
@@ -230,7 +259,57 @@ impl Scenario {
             });
         }
         let mut next_id = self.particles.iter().map(|x| x.id + 1).max().unwrap_or(0);
-        for pk in &self.packings {
+        // resource checks before anything is allocated for a packing
+        let mut feasible = vec![true; self.packings.len()];
+        let mut total = self.particles.len() as f64;
+        for (k, pk) in self.packings.iter().enumerate() {
+            let (lo, hi) = pk.region.bounds();
+            let (rmin, rmax) = (pk.size.r_min(), pk.size.r_max());
+            let extent: f64 = (0..D::D).map(|a| (hi[a] - lo[a]).max(0.0)).product();
+            let one = if D::D == 3 {
+                4.0 / 3.0 * std::f64::consts::PI * rmin.powi(3)
+            } else {
+                std::f64::consts::PI * rmin * rmin
+            };
+            let capacity = extent / one;
+            let cells: f64 = (0..D::D)
+                .map(|a| ((hi[a] - lo[a]) / (2.0 * rmax)).ceil().max(1.0))
+                .product();
+            let why = if pk.count as f64 > capacity {
+                Some(format!(
+                    "count {} cannot fit: the region's bounding box holds at most {capacity:.3e} particles of the smallest radius ({rmin:.3e} m) even packed solid",
+                    pk.count
+                ))
+            } else if cells > MAX_PACKING_CELLS {
+                Some(format!(
+                    "the insertion grid would have {cells:.3e} cells (the region over the largest diameter, {:.3e} m): above the limit of {MAX_PACKING_CELLS:.0e}; check the region and the size distribution",
+                    2.0 * rmax
+                ))
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                p.at(1, 1, &format!("packing[{k}]"), why);
+                feasible[k] = false;
+            } else {
+                total += pk.count as f64;
+            }
+        }
+        let limit = memory_limit_bytes();
+        if total * BYTES_PER_PARTICLE > limit {
+            p.at(
+                1,
+                1,
+                "packing",
+                format!(
+                    "{total:.3e} particles need about {:.1} GB (≈ {BYTES_PER_PARTICLE:.0} bytes each with neighbour lists and histories): above this machine's {:.1} GB",
+                    total * BYTES_PER_PARTICLE / 1e9,
+                    limit / 1e9
+                ),
+            );
+            feasible.iter_mut().for_each(|f| *f = false);
+        }
+        for (pk, _) in self.packings.iter().zip(&feasible).filter(|(_, f)| **f) {
             let mut rng = dem::rng::Rng::new(pk.seed);
             let pos = dem::packing::random_insertion(
                 &pk.region,
@@ -290,6 +369,82 @@ impl Scenario {
                 "particles",
                 format!("particles {a}{la} and {b} overlap by {d:.3e} m"),
             );
+        }
+        let wall_overlaps = w.wall_overlaps();
+        for (id, wall, d) in wall_overlaps.iter().take(10) {
+            let at = self
+                .particles
+                .iter()
+                .find(|x| x.id == *id)
+                .map(|x| (x.line, x.col))
+                .or(self.walls.get(*wall).map(|ws| (ws.line, 1)))
+                .unwrap_or((1, 1));
+            p.at(
+                at.0,
+                at.1,
+                "particles",
+                format!(
+                    "particle {id} starts outside or across walls[{wall}] (overlap {d:.3e} m, more than max_overlap_fraction × radius): move it inside, or the wall"
+                ),
+            );
+        }
+        if wall_overlaps.len() > 10 {
+            p.at(
+                1,
+                1,
+                "particles",
+                format!(
+                    "… and {} more particles outside or across a wall",
+                    wall_overlaps.len() - 10
+                ),
+            );
+        }
+        // a run must take at least one step, and not an absurd number
+        let dt = w.dt();
+        let steps = self.duration / dt;
+        // (no dt without particles: that is reported on its own)
+        let dt_known = dt.is_finite() && dt > 0.0 && !w.is_empty();
+        if dt_known && steps < 1.0 {
+            p.at(
+                self.dt_pos.0,
+                self.dt_pos.1,
+                "duration",
+                format!(
+                    "duration {:.4e} s is shorter than one time step ({dt:.4e} s): the run would simulate nothing",
+                    self.duration
+                ),
+            );
+        }
+        let particle_steps = steps * w.len().max(1) as f64;
+        if dt_known && particle_steps > MAX_PARTICLE_STEPS {
+            p.at(
+                self.dt_pos.0,
+                self.dt_pos.1,
+                "duration",
+                format!(
+                    "{:.3e} s at dt = {dt:.3e} s is {steps:.3e} steps, {particle_steps:.3e} particle-steps for {} particles: above the limit of {MAX_PARTICLE_STEPS:.0e} (weeks on one machine); check duration and dt",
+                    self.duration,
+                    w.len()
+                ),
+            );
+        }
+        if let Some(every) = self.output.frames_every {
+            let bytes =
+                (self.duration / every).max(1.0) * w.len() as f64 * FRAME_BYTES_PER_PARTICLE;
+            if bytes > MAX_OUTPUT_BYTES {
+                p.at(
+                    1,
+                    1,
+                    "output.frames_every",
+                    format!(
+                        "a frame every {every:.3e} s over {:.3e} s of {} particles is about {:.1} GB of frames: above the limit of {:.0} GB",
+                        self.duration,
+                        w.len(),
+                        bytes / 1e9,
+                        MAX_OUTPUT_BYTES / 1e9
+                    ),
+                );
+            }
         }
         p.into_result().map_err(ScenarioError::Invalid)?;
         Ok(w)

@@ -217,12 +217,24 @@ pub fn load_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
                     "`disk` is only meaningful with dimension: 2",
                 );
             }
-            let t = m.f64_opt("thickness", &mut p).unwrap_or(1.0);
+            let t = m
+                .f64_opt("thickness", &mut p)
+                .and_then(|v| m.check("thickness", v, v > 0.0, "must be positive", &mut p))
+                .unwrap_or(1.0);
             dem::MassModel::Disk { thickness: t }
         }
-        _ => dem::MassModel::Sphere,
+        _ => {
+            // `thickness` only means something for disks: not silently ignored
+            if let Some(n) = m.get("thickness") {
+                p.node(
+                    n,
+                    "thickness",
+                    "only used with `mass_model: disk` (dimension 2): remove it, or set the mass model",
+                );
+            }
+            dem::MassModel::Sphere
+        }
     };
-    m.allow(&["thickness"]);
     let skin = m
         .f64_opt("skin", &mut p)
         .and_then(|v| m.check("skin", v, v >= 0.0, "must be ≥ 0", &mut p));
@@ -719,6 +731,9 @@ fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<
                 let axis = x
                     .vector("axis", 3, dim == 3, p)
                     .unwrap_or(vec![0.0, 0.0, 1.0]);
+                if axis.iter().all(|c| *c == 0.0) {
+                    p.node(it, &format!("{path}.axis"), "must not be zero");
+                }
                 let radius = x.positive("radius", p);
                 point.zip(radius).map(|(point, radius)| WallKind::Cylinder {
                     point,

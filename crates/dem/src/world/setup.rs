@@ -207,4 +207,23 @@ impl<D: Dim> World<D> {
         out.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
         out
     }
+
+    /// Particles that start outside or across a wall: (particle id, wall
+    /// index, overlap) for every overlap above the blow-up criterion
+    /// (`max_overlap_fraction` × radius), which would otherwise stop the run
+    /// at its first step with a misleading "blew up".
+    pub fn wall_overlaps(&self) -> Vec<(u64, usize, f64)> {
+        let mut out = vec![];
+        for (w, wall) in self.walls.iter().enumerate() {
+            for i in 0..self.len() {
+                if let Some(p) = wall.probe(self.x[i], self.r[i]) {
+                    if p.delta > self.cfg.max_overlap_fraction * self.r[i] {
+                        out.push((self.id[i], w, p.delta));
+                    }
+                }
+            }
+        }
+        out.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        out
+    }
 }
