@@ -668,3 +668,46 @@ fn a_corrupt_stored_object_is_never_read_or_published_and_is_made_anew() {
         "the re-made table is the same bytes"
     );
 }
+
+/// Pipeline specs that would run nothing, forge ids or plan millions of
+/// tasks are input errors (issue #15; each was accepted before).
+#[test]
+fn specs_that_run_nothing_forge_ids_or_explode_are_refused() {
+    let w = "name: w\nstudy: random_walkers\n";
+    for (pipeline, experiment, needle) in [
+        ("", format!("{w}stages: []\n"), "`stages`: no stages"),
+        (
+            "",
+            format!("{w}stages: [simulate, simulate]\n"),
+            "`stages[1]`: stage `simulate` is listed twice",
+        ),
+        (
+            "profiles: [smoke, smoke]\ndefault_profile: smoke\n",
+            format!("{w}stages: [simulate]\n"),
+            "`profiles[1]`: profile `smoke` is listed twice",
+        ),
+        (
+            "default_profile: smoke\n",
+            format!("{w}profiles:\n  smoke:\n    grid: {{}}\nstages: [simulate]\n"),
+            "`profiles.smoke.grid`: empty grid",
+        ),
+        (
+            "",
+            format!("{w}grid:\n  replicates: 1000000\nstages: [simulate]\n"),
+            "1000000 grid points (each one task per stage): above the limit of 200000",
+        ),
+    ] {
+        let err = spec_errors(
+            &format!("experiments: [experiments/walkers.yaml]\n{pipeline}"),
+            &experiment,
+        );
+        assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
+    }
+    // unknown output formats are usage errors
+    let d = fresh_dir("formats");
+    walkers(&d, "1.0e-3", 50, 50);
+    for args in [["status", "--format", "yaml"], ["dag", "--format", "png"]] {
+        let o = repro(&d).args(args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+    }
+}

@@ -171,10 +171,21 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
         if let Some(n) = m.get("profiles") {
             match n.as_seq() {
                 Some(items) => {
-                    profiles = items
-                        .iter()
-                        .filter_map(|i| i.as_str().map(String::from))
-                        .collect()
+                    profiles = vec![];
+                    for (k, i) in items.iter().enumerate() {
+                        match i.as_str() {
+                            Some(s) if profiles.iter().any(|x| x == s) => p.node(
+                                i,
+                                &format!("profiles[{k}]"),
+                                format!("profile `{s}` is listed twice"),
+                            ),
+                            Some(s) => profiles.push(s.to_string()),
+                            None => p.node(i, &format!("profiles[{k}]"), "expected a profile name"),
+                        }
+                    }
+                    if profiles.is_empty() {
+                        p.node(n, "profiles", "no profiles: name at least one");
+                    }
                 }
                 None => p.node(n, "profiles", "expected a list of profile names"),
             }
@@ -259,6 +270,11 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
     })
 }
 
+/// More grid points than this in one experiment is taken for a mistake
+/// (seen: `replicates: 1000000`, 6,000,008 tasks); a cluster-sized study
+/// splits into experiments.
+pub const MAX_GRID_POINTS: usize = 200_000;
+
 fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) -> Grid {
     let mut g = Grid {
         replicates: 1,
@@ -267,6 +283,13 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
     let Some(mut m) = Map::open(n, path, p) else {
         return g;
     };
+    if m.entries().is_empty() {
+        p.node(
+            n,
+            path,
+            "empty grid: give `cartesian`, `zip` or `replicates` (or leave `grid` out)",
+        );
+    }
     let read_lists =
         |key: &'static str, m: &mut Map, p: &mut Problems| -> Vec<(String, Vec<Param>)> {
             let mut out = vec![];
@@ -415,6 +438,25 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
         },
     }
     g.seed = m.u64_opt("seed", p).unwrap_or(0);
+    let combos: f64 = g
+        .cartesian
+        .iter()
+        .map(|(_, v)| v.len().max(1) as f64)
+        .product();
+    let reps: f64 = match &g.replicates_per_zip {
+        Some(r) => r.iter().map(|&x| x as f64).sum(),
+        None => g.zip.first().map_or(1, |z| z.1.len().max(1)) as f64 * g.replicates as f64,
+    };
+    let points = combos * reps;
+    if points > MAX_GRID_POINTS as f64 {
+        p.node(
+            n,
+            path,
+            format!(
+                "{points:.0} grid points (each one task per stage): above the limit of {MAX_GRID_POINTS}; check `replicates` and the lists"
+            ),
+        );
+    }
     m.finish(p);
     g
 }
@@ -465,6 +507,22 @@ fn checked_value(
         p.node(n, path, format!("expected a scalar, found {}", n.kind()));
         return None;
     };
+    // a string value becomes part of task ids and status lines: the
+    // characters that separate them would let a value forge another id
+    if let Param::Str(s) = &v {
+        if s.chars()
+            .any(|c| matches!(c, ',' | '=' | '/') || c.is_control())
+        {
+            p.node(
+                n,
+                path,
+                format!(
+                    "{s:?}: a text value may not hold `,`, `=`, `/` or control characters (they separate the parts of task ids)"
+                ),
+            );
+            return None;
+        }
+    }
     let Some(decl) = decl else { return Some(v) };
     match decl.check(&v) {
         Ok(v) => Some(v),
@@ -605,9 +663,17 @@ fn load_experiment(
                 vec![]
             }
             Some(items) => {
-                let mut v = vec![];
+                let mut v: Vec<String> = vec![];
+                if items.is_empty() {
+                    p.node(n, "stages", "no stages: the experiment would run nothing (name at least one, or leave `stages` out for all)");
+                }
                 for (k, it) in items.iter().enumerate() {
                     match it.as_str() {
+                        Some(s) if v.iter().any(|x| x == s) => p.node(
+                            it,
+                            &format!("stages[{k}]"),
+                            format!("stage `{s}` is listed twice"),
+                        ),
                         Some(s) if known_stages.contains(&s) || study_impl.is_none() => {
                             v.push(s.to_string())
                         }

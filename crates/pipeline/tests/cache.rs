@@ -69,6 +69,7 @@ impl Stage for Fake {
 contract::parameters! {
     struct FakeParams {
         x: i64 = contract::param::int(0).choice("the grid variable"),
+        label: String = contract::param::string("a").choice("a text parameter"),
     }
 }
 
@@ -325,6 +326,37 @@ impl Study for Cyclic {
 fn cycles_are_printed_as_the_cycle() {
     let c = pipeline::plan::stage_order(&Cyclic).unwrap_err();
     assert_eq!(c, vec!["p", "r", "q", "p"]);
+}
+
+#[test]
+fn text_values_cannot_forge_task_ids_or_status_lines() {
+    let dir = std::env::temp_dir().join(format!("repro-forge-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = setup(&dir, "1");
+    let studies: Vec<Box<dyn Study>> = vec![Box::new(FakeStudy)];
+    // `x=1,label=b` as a value would read as two parameters in the id
+    for (value, ok) in [
+        ("plain_text-1.5", true),
+        ("\"b,x=2\"", false),
+        ("\"a/b\"", false),
+        ("\"a\\nfresh  e/x=9/a\"", false),
+    ] {
+        std::fs::write(
+            dir.join("experiments/e.yaml"),
+            format!(
+                "name: e\nstudy: fake\ngrid:\n  cartesian:\n    x: [1]\n    label: [{value}]\n"
+            ),
+        )
+        .unwrap();
+        match pipeline::load(&file, &studies) {
+            Ok(_) => assert!(ok, "{value} accepted"),
+            Err(e) => {
+                assert!(!ok, "{value}: {e}");
+                assert!(e.to_string().contains("a text value may not hold"), "{e}");
+                assert!(e.to_string().contains("e.yaml:6:"), "{e}");
+            }
+        }
+    }
 }
 
 #[test]

@@ -61,7 +61,7 @@ enum Cmd {
         pipeline: PathBuf,
         #[arg(long)]
         profile: Option<String>,
-        #[arg(long, default_value = "text")]
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
         format: String,
     },
     /// The key inputs of a task and, when stale, what changed.
@@ -80,7 +80,7 @@ enum Cmd {
         pipeline: PathBuf,
         #[arg(long)]
         profile: Option<String>,
-        #[arg(long, default_value = "dot")]
+        #[arg(long, default_value = "dot", value_parser = ["dot", "mermaid"])]
         format: String,
     },
     /// JSON Schema of the experiment file format.
