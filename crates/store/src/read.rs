@@ -68,8 +68,26 @@ impl Table {
     }
 }
 
-/// Read every row of a Parquet file written by this crate.
+/// Read every row of a Parquet file written by this crate. A damaged file is
+/// an error: the parquet crate panics on some broken metadata (seen with
+/// flipped bytes: "column start and length should not be negative"), so the
+/// column ranges are checked first and any other panic of the reader is
+/// caught and returned as [`StoreError::Damaged`].
 pub fn read_table(path: &Path) -> Result<Table, StoreError> {
+    match std::panic::catch_unwind(|| read_table_unguarded(path)) {
+        Ok(r) => r,
+        Err(panic) => Err(StoreError::Damaged {
+            path: path.display().to_string(),
+            message: panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "the reader failed".into()),
+        }),
+    }
+}
+
+fn read_table_unguarded(path: &Path) -> Result<Table, StoreError> {
     let p = path.display().to_string();
     let f = std::fs::File::open(path).map_err(|source| StoreError::Io {
         path: p.clone(),
@@ -79,6 +97,25 @@ pub fn read_table(path: &Path) -> Result<Table, StoreError> {
         path: p.clone(),
         source,
     })?;
+    // every column chunk must lie inside the file (the reader asserts it)
+    let len = std::fs::metadata(path)
+        .map(|m| m.len() as i64)
+        .unwrap_or(i64::MAX);
+    for rg in b.metadata().row_groups() {
+        for c in rg.columns() {
+            let start = c.dictionary_page_offset().unwrap_or(c.data_page_offset());
+            let size = c.compressed_size();
+            if start < 0 || size < 0 || start.checked_add(size).is_none_or(|end| end > len) {
+                return Err(StoreError::Damaged {
+                    path: p,
+                    message: format!(
+                        "column {} claims bytes {start}..+{size} of a {len}-byte file",
+                        c.column_path()
+                    ),
+                });
+            }
+        }
+    }
     let schema = b.schema().clone();
     let mut t = Table {
         order: schema.fields().iter().map(|f| f.name().clone()).collect(),

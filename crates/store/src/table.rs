@@ -41,6 +41,10 @@ pub enum StoreError {
         column: String,
         message: String,
     },
+    /// A file whose structure is broken in a way the Parquet reader does not
+    /// report as an error (it panicked, or would have).
+    #[error("{path}: damaged Parquet file: {message}")]
+    Damaged { path: String, message: String },
 }
 
 /// Column type.
