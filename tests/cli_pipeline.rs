@@ -711,3 +711,24 @@ fn specs_that_run_nothing_forge_ids_or_explode_are_refused() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
     }
 }
+
+#[test]
+fn why_says_when_a_published_file_was_changed_afterwards() {
+    let d = fresh_dir("why");
+    walkers(&d, "1.0e-3", 50, 50);
+    assert!(repro(&d).arg("run").output().unwrap().status.success());
+    let file = "results/walkers/summary.parquet";
+    let why = |d: &Path| {
+        String::from_utf8_lossy(&repro(d).args(["why", file]).output().unwrap().stdout).to_string()
+    };
+    assert!(!why(&d).contains("the file now holds"));
+    let mut b = std::fs::read(d.join(file)).unwrap();
+    b.push(0);
+    std::fs::write(d.join(file), b).unwrap();
+    let now = store::hash_file(&d.join(file)).unwrap();
+    assert!(
+        why(&d).contains(&format!("the file now holds {now}")),
+        "{}",
+        why(&d)
+    );
+}

@@ -21,7 +21,7 @@ pub fn section(input: &SectionInput) -> Section {
         blocks: vec![],
     };
     for decl in input.decl.tables {
-        let t = match input.results.table(decl.file) {
+        let t = match input.results.table(decl) {
             Ok(t) => t,
             Err(reason) => {
                 s.blocks.push(Block::Missing {

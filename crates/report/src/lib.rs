@@ -17,6 +17,7 @@ pub mod table;
 mod walkers;
 
 pub use figure::{Arrows, Band, Figure, Mark, Panel, Series};
+pub use page::UNKNOWN_PROVENANCE;
 pub use results::{Provenance, Results};
 pub use table::ReportTable;
 

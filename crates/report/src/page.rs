@@ -27,6 +27,9 @@ fn esc(s: &str) -> String {
 
 /// The profile line of a section: smoke and quick results are marked as
 /// reduced runs, never passed off as the paper's.
+/// The banner of results whose provenance is missing or unreadable.
+pub const UNKNOWN_PROVENANCE: &str = "Provenance missing or unreadable: the profile that produced these results is unknown. Treat them as reduced runs — NOT the paper's results.";
+
 pub fn profile_line(p: &Provenance) -> (String, &'static str) {
     match p.profile.as_deref() {
         Some("paper") => (
@@ -132,6 +135,15 @@ pub fn write(sections: &[Section], out: &Path) -> Result<Rendered, ReportError> 
                 esc(&params_line(p))
             );
             let _ = writeln!(md, "- parameters: {}\n\n</details>\n", params_line(p));
+        } else if s
+            .blocks
+            .iter()
+            .any(|b| matches!(b, Block::Figure(_) | Block::Table(_)))
+        {
+            // results without (readable) provenance: the cautious wording
+            let line = UNKNOWN_PROVENANCE;
+            let _ = writeln!(html, "<p class=\"profile reduced\">{}</p>", esc(line));
+            let _ = writeln!(md, "> **{line}**\n");
         }
         for b in &s.blocks {
             match b {

@@ -41,20 +41,50 @@ impl Results {
         format!("results/{}/{file}", self.experiment)
     }
 
-    /// A table by its file name, or why it cannot be read.
-    pub fn table(&self, file: &str) -> Result<Table, String> {
-        let path = self.root.join(file);
-        let shown = self.path(file);
-        if !path.is_file() {
-            return Err(format!("{shown} does not exist"));
+    /// A declared table, or why it cannot be used: missing, not a regular
+    /// file (a FIFO or a device would hang the reader; a dangling link),
+    /// unreadable, too large to lay out, or without the declared columns.
+    pub fn table(&self, decl: &contract::TableDecl) -> Result<Table, String> {
+        let path = self.root.join(decl.file);
+        let shown = self.path(decl.file);
+        let size = regular_file(&path).map_err(|why| format!("{shown} {why}"))?;
+        if size > MAX_TABLE_BYTES {
+            return Err(format!(
+                "{shown} is {:.1} MB, more than the report reads ({:.0} MB): summarise it first",
+                size as f64 / 1e6,
+                MAX_TABLE_BYTES as f64 / 1e6
+            ));
         }
-        store::read_table(&path).map_err(|e| format!("{shown} cannot be read: {e}"))
+        let t = store::read_table(&path).map_err(|e| format!("{shown} cannot be read: {e}"))?;
+        let wrong: Vec<String> = decl
+            .columns
+            .iter()
+            .filter(|c| !t.columns.get(c.name).is_some_and(|d| same_type(d, c.ty)))
+            .map(|c| c.name.to_string())
+            .collect();
+        if !wrong.is_empty() {
+            return Err(format!(
+                "{shown} has columns {}; expected {} (missing or of another type: {})",
+                t.order.join(", "),
+                decl.columns
+                    .iter()
+                    .map(|c| c.name)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                wrong.join(", ")
+            ));
+        }
+        Ok(t)
     }
 
     pub fn provenance(&self, file: &str) -> Option<Provenance> {
         let rel = self.path(file);
-        let text =
-            std::fs::read_to_string(self.root.join(format!("{file}.provenance.json"))).ok()?;
+        let sidecar = self.root.join(format!("{file}.provenance.json"));
+        // (a FIFO here would hang read_to_string; a huge file is not ours)
+        if regular_file(&sidecar).ok()? > MAX_PROVENANCE_BYTES {
+            return None;
+        }
+        let text = std::fs::read_to_string(sidecar).ok()?;
         let v: Value = serde_json::from_str(&text).ok()?;
         let s = |x: &Value| x.as_str().map(String::from);
         let parameters = v["parameters"]
@@ -83,6 +113,47 @@ impl Results {
             tool_version: s(&v["provenance"]["tool_version"]),
         })
     }
+}
+
+/// Tables above this size are not laid out in the page.
+const MAX_TABLE_BYTES: u64 = 256_000_000;
+/// A provenance sidecar above this size is not one of ours.
+const MAX_PROVENANCE_BYTES: u64 = 16_000_000;
+
+/// The size of a regular file (following a symbolic link), or what it is
+/// instead, worded to follow the file's name.
+fn regular_file(path: &Path) -> Result<u64, String> {
+    let link = std::fs::symlink_metadata(path).map_err(|_| "does not exist".to_string())?;
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(_) if link.file_type().is_symlink() => {
+            let to = std::fs::read_link(path)
+                .map(|t| t.display().to_string())
+                .unwrap_or_default();
+            return Err(format!("is a dangling symbolic link (to {to})"));
+        }
+        Err(e) => return Err(format!("cannot be read: {e}")),
+    };
+    if meta.is_file() {
+        Ok(meta.len())
+    } else if meta.is_dir() {
+        Err("is a directory, not a table".into())
+    } else {
+        Err("is not a regular file (a FIFO, socket or device)".into())
+    }
+}
+
+fn same_type(d: &store::ColumnData, ty: store::ColType) -> bool {
+    use store::{ColType as T, ColumnData as D};
+    matches!(
+        (d, ty),
+        (D::F64(_), T::F64)
+            | (D::I64(_), T::I64)
+            | (D::U64(_), T::U64)
+            | (D::U32(_), T::U32)
+            | (D::Bool(_), T::Bool)
+            | (D::Str(_), T::Str)
+    )
 }
 
 /// `2026-12-12 11:29 UTC` from Unix seconds (civil-from-days, proleptic Gregorian).

@@ -15,7 +15,7 @@ pub fn section(input: &SectionInput) -> Section {
             "Not a paper figure: Brownian walkers with a known D run through the same fit code as the kiln's D (MSD slope, argmin). The fitted D must lie on the identity line.".into(),
         )],
     };
-    let t = match results.table(rel) {
+    let t = match results.table(&summary::TABLE) {
         Ok(t) => t,
         Err(reason) => {
             s.blocks.push(Block::Missing {

@@ -534,10 +534,16 @@ pub fn why(file: &Path) -> Result<i32> {
         file.display(),
         v["task"].as_str().unwrap_or("?")
     );
-    println!(
-        "  content hash {}",
-        v["content_hash"].as_str().unwrap_or("?")
-    );
+    let recorded = v["content_hash"].as_str().unwrap_or("?");
+    println!("  content hash {recorded}");
+    // the file as it is now, not only as it was published
+    match store::hash_file(file) {
+        Ok(now) if now == recorded => {}
+        Ok(now) => println!(
+            "  (the file now holds {now}: it was changed after it was published; this lineage is of the published bytes)"
+        ),
+        Err(e) => println!("  (the file cannot be read now: {e})"),
+    }
     println!(
         "  code         {}",
         v["code_fingerprint"].as_str().unwrap_or("?")

@@ -14,7 +14,7 @@ fn decreasing(v: &[f64], inversions: usize) -> bool {
 /// Range over the runs of `dim` of the mean M_random = M / (M/M_random) over
 /// the second half of each run, as "a–b".
 fn m_random_range(results: &Results, runs: &[Run], dim: u64) -> String {
-    let Ok(t) = results.table(series_all::TABLE.file) else {
+    let Ok(t) = results.table(&series_all::TABLE) else {
         return "–".into();
     };
     let rows = by_task(&t);
@@ -96,7 +96,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     };
     // β: its 95 % interval contains 1, and D varies by less than 1.5× over Fr
     // (3D, J = 30 %; spec §6.3 kiln quick, revision)
-    let beta = results.table(exponent::TABLE.file).ok().and_then(|t| {
+    let beta = results.table(&exponent::TABLE).ok().and_then(|t| {
         let (d, j, b, e, n) = (
             col(&t, summary::DIM.name),
             col(&t, exponent::J.name),

@@ -16,7 +16,7 @@ use contract::kiln::{
 /// and fastest drum of one filling degree (the paper: J = 40 %).
 pub(super) fn velocity_figures(results: &Results, runs: &[Run]) -> Vec<Block> {
     let what = "Fig. 4 (velocity fields)";
-    let t = match results.table(velocity_field_all::TABLE.file) {
+    let t = match results.table(&velocity_field_all::TABLE) {
         Ok(t) => t,
         Err(r) => return vec![missing(what, r)],
     };
@@ -110,7 +110,7 @@ pub(super) fn velocity_figures(results: &Results, runs: &[Run]) -> Vec<Block> {
 /// Fig. 5: ⟨c⟩(n), 3D.
 pub(super) fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 5 (⟨c⟩ vs n)";
-    let t = match results.table(series_all::TABLE.file) {
+    let t = match results.table(&series_all::TABLE) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };
@@ -164,7 +164,7 @@ pub(super) fn mean_c_figure(results: &Results, runs: &[Run]) -> Block {
 /// Fig. 6: c(x, n) against eq. (5) for one run.
 pub(super) fn profile_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 6 (concentration profiles vs eq. 5)";
-    let t = match results.table(profiles_all::TABLE.file) {
+    let t = match results.table(&profiles_all::TABLE) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };
@@ -345,7 +345,7 @@ pub(super) fn exponent_figure(runs: &[Run]) -> Block {
 /// Fig. 8: M(n) with the fit, Fr = 1, J = 30 % (3D and 2D).
 pub(super) fn m_figure(results: &Results, runs: &[Run]) -> Block {
     let what = "Fig. 8 (M vs n with fit)";
-    let t = match results.table(series_all::TABLE.file) {
+    let t = match results.table(&series_all::TABLE) {
         Ok(t) => t,
         Err(r) => return missing(what, r),
     };

@@ -120,7 +120,7 @@ pub(crate) fn section(input: &SectionInput) -> Section {
         provenance: results.provenance(summary::TABLE.file),
         blocks: vec![],
     };
-    let summary = match results.table(summary::TABLE.file) {
+    let summary = match results.table(&summary::TABLE) {
         Ok(t) => t,
         Err(reason) => {
             s.blocks.push(Block::Missing {
@@ -131,7 +131,7 @@ pub(crate) fn section(input: &SectionInput) -> Section {
             return s;
         }
     };
-    let runs = runs(&summary, results.table(setup_all::TABLE.file).ok().as_ref());
+    let runs = runs(&summary, results.table(&setup_all::TABLE).ok().as_ref());
     if let Some(p) = &s.provenance {
         // every CHOICE the study declares, with the value the results used
         let lines: Vec<String> = input

@@ -128,7 +128,7 @@ pub(super) fn fit_table(runs: &[Run]) -> ReportTable {
 pub(super) fn exponent_table(results: &Results) -> Vec<Block> {
     let mut out = vec![];
     let mut rows = vec![];
-    match results.table(exponent::TABLE.file) {
+    match results.table(&exponent::TABLE) {
         Ok(t) => {
             let rr = col(&t, exponent::R_OVER_R.name);
             let (dim, j, pts, beta, err) = (
