@@ -351,3 +351,58 @@ fn unreadable_scenarios_and_thread_bombs_are_input_errors() {
     );
     assert!(!d.join("out/frames.parquet").exists());
 }
+
+#[test]
+fn a_run_directory_never_mixes_two_runs_and_takes_one_run_at_a_time() {
+    let d = tmp("outdir");
+    let with_contacts = d.join("a.yaml");
+    std::fs::write(
+        &with_contacts,
+        GOOD.replace(
+            "output: {frames_every: 1.0e-7}",
+            "output: {frames_every: 1.0e-6, contacts_every: 1.0e-5}",
+        ),
+    )
+    .unwrap();
+    let without = d.join("b.yaml");
+    std::fs::write(&without, GOOD).unwrap();
+    let out = d.join("out");
+    assert!(sim(&with_contacts, &out, 1).status.success());
+    assert!(out.join("contacts.parquet").is_file());
+    // a second run without contacts: the first run's contacts do not stay
+    let o = sim(&without, &out, 1);
+    assert!(o.status.success());
+    assert!(!out.join("contacts.parquet").exists());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(
+            "held an earlier run: removed its frames.parquet, contacts.parquet, run.json"
+        ),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // a live writer holds the directory (this test process): refused, exit 3
+    let host = pipeline::cache::hostname();
+    std::fs::write(
+        out.join(".sim.lock"),
+        format!("{} {host}", std::process::id()),
+    )
+    .unwrap();
+    let before = std::fs::read(out.join("frames.parquet")).unwrap();
+    let o = sim(&with_contacts, &out, 1);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is being written by another run"));
+    assert_eq!(
+        std::fs::read(out.join("frames.parquet")).unwrap(),
+        before,
+        "nothing touched"
+    );
+    // a dead writer's lock is taken over
+    std::fs::write(out.join(".sim.lock"), format!("4194305 {host}")).unwrap();
+    assert!(sim(&with_contacts, &out, 1).status.success());
+    assert!(!out.join(".sim.lock").exists());
+}

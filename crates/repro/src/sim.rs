@@ -47,6 +47,92 @@ impl Sink for ParquetSink {
     }
 }
 
+/// The files a run writes into its directory (and `vtk/`).
+const RUN_FILES: [&str; 3] = [
+    store::frames::FRAMES_FILE,
+    store::frames::CONTACTS_FILE,
+    "run.json",
+];
+
+/// Remove an earlier run's files from `out`, saying so, so that a new run's
+/// directory never holds another run's contacts or ParaView frames (a run
+/// without contacts would otherwise leave the old `contacts.parquet`).
+fn clear_previous_run(out: &Path) -> Result<()> {
+    let mut cleared = vec![];
+    for f in RUN_FILES {
+        let p = out.join(f);
+        if p.is_file() {
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+            cleared.push(f.to_string());
+        }
+    }
+    let vtk = out.join("vtk");
+    if vtk.is_dir() {
+        std::fs::remove_dir_all(&vtk).with_context(|| format!("removing {}", vtk.display()))?;
+        cleared.push("vtk/".into());
+    }
+    if !cleared.is_empty() {
+        eprintln!(
+            "note: {} held an earlier run: removed its {}",
+            out.display(),
+            cleared.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// `DIR/.sim.lock` (pid and host) while a run writes into DIR; a lock of a
+/// process of this host that is gone is taken over.
+struct OutLock(PathBuf);
+
+impl OutLock {
+    fn take(out: &Path) -> std::result::Result<OutLock, String> {
+        let path = out.join(".sim.lock");
+        let me = format!("{} {}", std::process::id(), pipeline::cache::hostname());
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    let _ = f.write_all(me.as_bytes());
+                    return Ok(OutLock(path));
+                }
+                Err(_) => {
+                    let held = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = held.split_whitespace();
+                    let (pid, host) = (it.next().and_then(|p| p.parse::<u32>().ok()), it.next());
+                    let alive = match (pid, host) {
+                        (Some(pid), Some(h)) if h == pipeline::cache::hostname() => {
+                            Path::new(&format!("/proc/{pid}")).exists()
+                        }
+                        // another host's, or unreadable: not ours to judge
+                        (Some(_), Some(_)) => true,
+                        _ => false,
+                    };
+                    if alive {
+                        return Err(format!(
+                            "{} is being written by another run (process {held}; {}): wait for it, or choose another --out",
+                            out.display(),
+                            path.display()
+                        ));
+                    }
+                    let _ = std::fs::remove_file(&path);
+                }
+            }
+        }
+        Err(format!("cannot take {}", path.display()))
+    }
+}
+
+impl Drop for OutLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 /// The scenario's walls as geometry (what the VTK export draws).
 pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
     sc.walls
@@ -104,6 +190,15 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
             Err(e) => return Err(e.into()),
         };
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        // one run at a time per directory, and never a mix of two runs' files
+        let _lock = match OutLock::take(out) {
+            Ok(l) => l,
+            Err(msg) => {
+                eprintln!("error: {msg}");
+                return Ok(3);
+            }
+        };
+        clear_previous_run(out)?;
         let meta = vec![
             ("repro.scenario".to_string(), file.display().to_string()),
             ("repro.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
