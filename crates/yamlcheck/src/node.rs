@@ -32,6 +32,18 @@ pub enum Value {
 }
 
 impl Node {
+    /// What the node is, for "expected …, found …" messages. A boolean says
+    /// how it may have come about: the parser reads `yes`, `no`, `on`,
+    /// `off`, `y` and `n` as booleans (YAML 1.1), so a text meant as such
+    /// must be quoted.
+    pub fn found(&self) -> String {
+        match &self.value {
+            Value::Bool(b) => format!(
+                "a boolean ({b}; `yes`, `no`, `on`, `off`, `y` and `n` read as booleans: quote a text, e.g. \"no\")"
+            ),
+            _ => self.kind().to_string(),
+        }
+    }
     pub fn kind(&self) -> &'static str {
         match self.value {
             Value::Null => "null",

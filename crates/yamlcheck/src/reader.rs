@@ -251,7 +251,7 @@ impl<'n> Map<'n> {
                 p.node(
                     n,
                     &self.path_of(key),
-                    format!("expected a number, found {}{extra}", n.kind()),
+                    format!("expected a number, found {}{extra}", n.found()),
                 );
                 None
             }
@@ -301,7 +301,7 @@ impl<'n> Map<'n> {
                 p.node(
                     n,
                     &self.path_of(key),
-                    format!("expected a non-negative integer, found {}", n.kind()),
+                    format!("expected a non-negative integer, found {}", n.found()),
                 );
                 None
             }
@@ -324,7 +324,7 @@ impl<'n> Map<'n> {
                 p.node(
                     n,
                     &self.path_of(key),
-                    format!("expected true or false, found {}", n.kind()),
+                    format!("expected true or false, found {}", n.found()),
                 );
                 None
             }
@@ -339,7 +339,7 @@ impl<'n> Map<'n> {
                 p.node(
                     n,
                     &self.path_of(key),
-                    format!("expected a string, found {}", n.kind()),
+                    format!("expected a string, found {}", n.found()),
                 );
                 None
             }
@@ -404,7 +404,7 @@ impl<'n> Map<'n> {
             p.node(
                 n,
                 &path,
-                format!("expected a list of {len} numbers, found {}", n.kind()),
+                format!("expected a list of {len} numbers, found {}", n.found()),
             );
             return None;
         };
@@ -484,6 +484,31 @@ mod tests {
         );
         assert!(s.contains("`v`: expected 3 components, found 2"), "{s}");
         assert!(s.contains("`duration`: missing required key"), "{s}");
+    }
+
+    #[test]
+    fn yaml_1_1_booleans_are_named_where_a_string_or_number_is_expected() {
+        let root = parse("name: no\ncount: on\nvtk: yes\nquoted: \"no\"\n").unwrap();
+        let mut p = Problems::new("s.yaml");
+        let mut m = Map::open(&root, "", &mut p).unwrap();
+        assert_eq!(m.str_opt("name", &mut p), None);
+        let _ = m.u64_opt("count", &mut p);
+        // where a boolean is expected, `yes` is one
+        assert_eq!(m.bool_opt("vtk", &mut p), Some(true));
+        assert_eq!(m.str_opt("quoted", &mut p), Some("no"));
+        m.finish(&mut p);
+        let s = p.to_string();
+        assert_eq!(p.len(), 2, "{s}");
+        assert!(
+            s.contains("s.yaml:1:7: `name`: expected a string, found a boolean (false; `yes`, `no`, `on`, `off`, `y` and `n` read as booleans: quote a text, e.g. \"no\")"),
+            "{s}"
+        );
+        assert!(
+            s.contains(
+                "s.yaml:2:8: `count`: expected a non-negative integer, found a boolean (true;"
+            ),
+            "{s}"
+        );
     }
 
     #[test]
