@@ -406,3 +406,44 @@ fn a_run_directory_never_mixes_two_runs_and_takes_one_run_at_a_time() {
     assert!(sim(&with_contacts, &out, 1).status.success());
     assert!(!out.join(".sim.lock").exists());
 }
+
+#[test]
+fn contradictory_or_negative_stiffness_is_refused() {
+    let drum =
+        std::fs::read_to_string(root().join("experiments/scenarios/rotating_drum_small.yaml"))
+            .unwrap();
+    for (name, text, needle) in [
+        (
+            "both_kt",
+            drum.replace(
+                "kn: 1.0e3, kt_over_kn: 0.29",
+                "kn: 1.0e3, kt: 100.0, kt_over_kn: 0.29",
+            ),
+            "`contact.kt_over_kn`: give `kt` or `kt_over_kn`, not both",
+        ),
+        (
+            "interaction_kn",
+            drum.replace(
+                "walls:",
+                "interactions:\n  - {between: [glass, glass], kn: -5.0}\nwalls:",
+            ),
+            "`interactions[0].kn`: must be positive (got -5)",
+        ),
+        (
+            "wall_kt",
+            drum.replace(
+                "radius: 0.04, angular_velocity: 15.66, friction: 1.5}",
+                "radius: 0.04, angular_velocity: 15.66, friction: 1.5, kt: -1.0}",
+            ),
+            "`walls[0].kt`: must be ≥ 0 (got -1)",
+        ),
+    ] {
+        assert_ne!(text, drum, "{name}: the edit did not apply");
+        let (code, err) = bad(name, &text);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(needle),
+            "{name}: missing {needle:?} in:\n{err}"
+        );
+    }
+}

@@ -393,6 +393,16 @@ fn read_contact(m: &mut Map, p: &mut Problems) -> ContactSpec {
     if c.model == dem::LawKind::Linear && c.kn.is_none() && !x.has("kn") {
         p.node(n, "contact.kn", "the linear model needs `kn` (N/m)");
     }
+    if c.model == dem::LawKind::Linear {
+        if let (Some(_), Some(key)) = (x.key("kt"), x.key("kt_over_kn")) {
+            p.at(
+                key.line,
+                key.col,
+                "contact.kt_over_kn",
+                "give `kt` or `kt_over_kn`, not both (which one would win is not obvious)",
+            );
+        }
+    }
     if c.model == dem::LawKind::HertzMindlin {
         for k in ["kn", "kt", "kt_over_kn"] {
             if let Some(key) = x.key(k) {
@@ -468,10 +478,16 @@ fn read_interactions(m: &mut Map, names: &[&str], p: &mut Problems) -> Vec<Inter
                 None
             }
         };
-        let friction = x.f64_opt("friction", p);
+        let friction = x
+            .f64_opt("friction", p)
+            .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p));
         let restitution = x.f64_in("restitution", 0.0, 1.0, p);
-        let kn = x.f64_opt("kn", p);
-        let kt = x.f64_opt("kt", p);
+        let kn = x
+            .f64_opt("kn", p)
+            .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p));
+        let kt = x
+            .f64_opt("kt", p)
+            .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p));
         x.finish(p);
         if let Some(between) = pair {
             out.push(InteractionSpec {
@@ -747,8 +763,12 @@ fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<
             .f64_opt("friction", p)
             .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p));
         let restitution = x.f64_in("restitution", 0.0, 1.0, p);
-        let kn = x.f64_opt("kn", p);
-        let kt = x.f64_opt("kt", p);
+        let kn = x
+            .f64_opt("kn", p)
+            .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p));
+        let kt = x
+            .f64_opt("kt", p)
+            .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p));
         let material = x
             .get("material")
             .and_then(|mn| material_ref(mn, &format!("{path}.material"), names, p));
