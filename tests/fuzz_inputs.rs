@@ -13,6 +13,58 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+fn runner() -> proptest::test_runner::TestRunner {
+    proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: cases(),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })
+}
+
+/// A text mutation strategy: which seed, then 1–4 (op, position, pick).
+fn mutations(seeds: usize) -> impl Strategy<Value = (usize, Vec<(u8, usize, usize)>)> {
+    (
+        0..seeds,
+        proptest::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..5),
+    )
+}
+
+fn mutated(seed: &str, ops: Vec<(u8, usize, usize)>) -> String {
+    ops.into_iter().fold(seed.to_string(), |t, (op, at, pick)| {
+        mutate(&t, op, at, pick)
+    })
+}
+
+/// A small table written by the store, `rows` rows of a time, an id, a text
+/// and a flag.
+fn small_table(path: &Path, rows: u64) {
+    use store::table::{Cell, ColType, TableSchema, TableWriter, col};
+    let mut w = TableWriter::create(
+        path,
+        TableSchema {
+            name: "fuzz",
+            columns: vec![
+                col("t", ColType::F64, "s"),
+                col("id", ColType::U64, ""),
+                col("name", ColType::Str, ""),
+                col("ok", ColType::Bool, ""),
+            ],
+        },
+        &[],
+    )
+    .unwrap();
+    for k in 0..rows {
+        w.push(&[
+            Cell::F64(k as f64 * 0.5),
+            Cell::U64(k),
+            Cell::Str(format!("row{k}")),
+            Cell::Bool(k % 3 == 0),
+        ])
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
         .ok()
@@ -169,26 +221,13 @@ fn check_scenario(text: &str) {
 #[test]
 fn the_scenario_reader_survives_mutated_examples() {
     let seeds = scenario_seeds();
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: cases(),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    });
+    let mut runner = runner();
     runner
-        .run(
-            &(
-                0..seeds.len(),
-                proptest::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..5),
-            ),
-            |(s, ops)| {
-                let mut text = seeds[s].clone();
-                for (op, at, pick) in ops {
-                    text = mutate(&text, op, at, pick);
-                }
-                check_scenario(&text);
-                Ok(())
-            },
-        )
+        .run(&mutations(seeds.len()), |(s, ops)| {
+            let text = mutated(&seeds[s], ops);
+            check_scenario(&text);
+            Ok(())
+        })
         .unwrap();
 }
 
@@ -208,84 +247,43 @@ fn the_pipeline_spec_reader_survives_mutated_experiments() {
         .collect();
     let file = dir.join("experiments/e.yaml");
     let shown = file.display().to_string();
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: cases(),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    });
+    let mut runner = runner();
     runner
-        .run(
-            &(
-                0..seeds.len(),
-                proptest::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..5),
-            ),
-            |(s, ops)| {
-                let mut text = seeds[s].clone();
-                for (op, at, pick) in ops {
-                    text = mutate(&text, op, at, pick);
-                }
-                std::fs::write(&file, &text).unwrap();
-                if let Err(e) = pipeline::load(&dir.join("pipeline.yaml"), &studies) {
-                    // the experiment's problems carry its path as written
-                    // from the pipeline's directory
-                    let text = e.to_string();
-                    let name = if text.contains(&shown) {
-                        shown.clone()
-                    } else {
-                        "./experiments/e.yaml".to_string()
-                    };
-                    let name = if text.contains(&name) {
-                        name
-                    } else {
-                        dir.join("./experiments/e.yaml").display().to_string()
-                    };
-                    names_positions(&text, &name, e.count());
-                }
-                Ok(())
-            },
-        )
+        .run(&mutations(seeds.len()), |(s, ops)| {
+            let text = mutated(&seeds[s], ops);
+            std::fs::write(&file, &text).unwrap();
+            if let Err(e) = pipeline::load(&dir.join("pipeline.yaml"), &studies) {
+                // the experiment's problems carry its path as written
+                // from the pipeline's directory
+                let text = e.to_string();
+                let name = if text.contains(&shown) {
+                    shown.clone()
+                } else {
+                    "./experiments/e.yaml".to_string()
+                };
+                let name = if text.contains(&name) {
+                    name
+                } else {
+                    dir.join("./experiments/e.yaml").display().to_string()
+                };
+                names_positions(&text, &name, e.count());
+            }
+            Ok(())
+        })
         .unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn the_parquet_reader_survives_damaged_tables() {
-    use store::table::{Cell, ColType, TableSchema, TableWriter, col};
     let dir = std::env::temp_dir().join(format!("repro-fuzz-parquet-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("good.parquet");
-    let mut w = TableWriter::create(
-        &good,
-        TableSchema {
-            name: "fuzz",
-            columns: vec![
-                col("t", ColType::F64, "s"),
-                col("id", ColType::U64, ""),
-                col("name", ColType::Str, ""),
-                col("ok", ColType::Bool, ""),
-            ],
-        },
-        &[],
-    )
-    .unwrap();
-    for k in 0..200u64 {
-        w.push(&[
-            Cell::F64(k as f64 * 0.5),
-            Cell::U64(k),
-            Cell::Str(format!("row{k}")),
-            Cell::Bool(k % 3 == 0),
-        ])
-        .unwrap();
-    }
-    w.finish().unwrap();
+    small_table(&good, 200);
     let bytes = std::fs::read(&good).unwrap();
     assert_eq!(store::read_table(&good).unwrap().rows(), 200);
     let bad = dir.join("bad.parquet");
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: cases(),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    });
+    let mut runner = runner();
     runner
         .run(
             &(
@@ -321,23 +319,10 @@ fn the_parquet_reader_survives_damaged_tables() {
 /// damaged table aborts a run.
 #[test]
 fn damaged_tables_are_errors_not_aborts() {
-    use store::table::{Cell, ColType, TableSchema, TableWriter, col};
     let dir = std::env::temp_dir().join(format!("repro-fuzz-ranges-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("good.parquet");
-    let mut w = TableWriter::create(
-        &good,
-        TableSchema {
-            name: "fuzz",
-            columns: vec![col("t", ColType::F64, "s")],
-        },
-        &[],
-    )
-    .unwrap();
-    for k in 0..50 {
-        w.push(&[Cell::F64(k as f64)]).unwrap();
-    }
-    w.finish().unwrap();
+    small_table(&good, 50);
     let bytes = std::fs::read(&good).unwrap();
     let bad = dir.join("bad.parquet");
     let (mut ranges, mut panics) = (0, 0);

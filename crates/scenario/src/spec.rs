@@ -478,16 +478,12 @@ fn read_interactions(m: &mut Map, names: &[&str], p: &mut Problems) -> Vec<Inter
                 None
             }
         };
-        let friction = x
-            .f64_opt("friction", p)
-            .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p));
-        let restitution = x.f64_in("restitution", 0.0, 1.0, p);
-        let kn = x
-            .f64_opt("kn", p)
-            .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p));
-        let kt = x
-            .f64_opt("kt", p)
-            .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p));
+        let ContactOverrides {
+            friction,
+            restitution,
+            kn,
+            kt,
+        } = read_overrides(&mut x, p);
         x.finish(p);
         if let Some(between) = pair {
             out.push(InteractionSpec {
@@ -716,6 +712,29 @@ fn read_packings(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> V
     out
 }
 
+/// The per-pair or per-wall contact parameters that override `contact:`.
+struct ContactOverrides {
+    friction: Option<f64>,
+    restitution: Option<f64>,
+    kn: Option<f64>,
+    kt: Option<f64>,
+}
+
+fn read_overrides(x: &mut Map, p: &mut Problems) -> ContactOverrides {
+    ContactOverrides {
+        friction: x
+            .f64_opt("friction", p)
+            .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p)),
+        restitution: x.f64_in("restitution", 0.0, 1.0, p),
+        kn: x
+            .f64_opt("kn", p)
+            .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p)),
+        kt: x
+            .f64_opt("kt", p)
+            .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p)),
+    }
+}
+
 fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<WallSpec> {
     let mut out = vec![];
     let Some(n) = m.get("walls") else { return out };
@@ -759,16 +778,12 @@ fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<
             }
             _ => None,
         };
-        let friction = x
-            .f64_opt("friction", p)
-            .and_then(|v| x.check("friction", v, v >= 0.0, "must be ≥ 0", p));
-        let restitution = x.f64_in("restitution", 0.0, 1.0, p);
-        let kn = x
-            .f64_opt("kn", p)
-            .and_then(|v| x.check("kn", v, v > 0.0, "must be positive", p));
-        let kt = x
-            .f64_opt("kt", p)
-            .and_then(|v| x.check("kt", v, v >= 0.0, "must be ≥ 0", p));
+        let ContactOverrides {
+            friction,
+            restitution,
+            kn,
+            kt,
+        } = read_overrides(&mut x, p);
         let material = x
             .get("material")
             .and_then(|mn| material_ref(mn, &format!("{path}.material"), names, p));
