@@ -158,7 +158,7 @@ fn entries(
     );
     let rustc = st
         .iter()
-        .find_map(|s| s.parts.as_ref()?.linked.get("rustc").cloned());
+        .find_map(|s| s.parts.as_ref()?.linked.get("rustc"));
     out.insert(
         "repro/code.json".into(),
         pretty(&json!({

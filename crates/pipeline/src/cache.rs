@@ -19,8 +19,8 @@ pub struct KeyParts {
     pub kind: String,
     pub schema_version: u32,
     pub code: String,
-    /// Compiler and locked crate versions the stage's code links, by name.
-    pub linked: BTreeMap<String, String>,
+    /// Compiler and locked crate versions the stage's code links.
+    pub linked: crate::stage::Linked,
     pub params: BTreeMap<String, String>,
     pub seed: u64,
     /// (upstream task id, output name) → content hash.
@@ -29,12 +29,12 @@ pub struct KeyParts {
 
 impl KeyParts {
     pub fn of(task: &Task, inputs: BTreeMap<String, String>) -> Self {
-        let code = task.stage.code();
+        let code = &task.code;
         KeyParts {
             kind: task.stage.kind().to_string(),
             schema_version: task.stage.schema_version(),
-            code: code.fingerprint,
-            linked: code.linked,
+            code: code.fingerprint.clone(),
+            linked: code.linked.clone(),
             params: task
                 .params
                 .iter()
@@ -50,9 +50,9 @@ impl KeyParts {
             "kind={}\nschema={}\ncode={}\nseed={}\n",
             self.kind, self.schema_version, self.code, self.seed
         );
-        for (k, v) in &self.linked {
-            s.push_str(&format!("linked.{k}={v}\n"));
-        }
+        s.push_str("linked=");
+        s.push_str(self.linked.text());
+        s.push('\n');
         for (k, v) in &self.params {
             s.push_str(&format!("param.{k}={v}\n"));
         }
@@ -67,7 +67,7 @@ impl KeyParts {
             "kind": self.kind,
             "schema_version": self.schema_version,
             "code": self.code,
-            "linked": self.linked,
+            "linked": self.linked.text(),
             "params": self.params,
             "seed": self.seed,
             "inputs": self.inputs,
@@ -88,7 +88,10 @@ impl KeyParts {
             kind: v["kind"].as_str()?.to_string(),
             schema_version: v["schema_version"].as_u64()? as u32,
             code: v["code"].as_str()?.to_string(),
-            linked: map(&v["linked"]),
+            linked: match &v["linked"] {
+                Value::String(s) => crate::stage::Linked::from_text(s),
+                other => crate::stage::Linked::from_map(&map(other)),
+            },
             params: map(&v["params"]),
             seed: v["seed"].as_u64()?,
             inputs: map(&v["inputs"]),
@@ -114,22 +117,26 @@ impl KeyParts {
                 &self.code[..12.min(self.code.len())]
             ));
         }
-        if old.linked.is_empty() && !self.linked.is_empty() {
-            d.push(format!(
-                "compiler and {} linked crates recorded for the first time",
-                self.linked.len() - 1
-            ));
-        }
-        for (k, v) in self.linked.iter().filter(|_| !old.linked.is_empty()) {
-            match old.linked.get(k) {
-                Some(o) if o == v => {}
-                Some(o) => d.push(format!("{k} {o} -> {v}")),
-                None => d.push(format!("now links {k} {v}")),
-            }
-        }
-        for (k, v) in &old.linked {
-            if !self.linked.contains_key(k) && !self.linked.is_empty() {
-                d.push(format!("no longer links {k} {v}"));
+        if self.linked != old.linked {
+            let (new, was) = (self.linked.map(), old.linked.map());
+            if was.is_empty() {
+                d.push(format!(
+                    "compiler and {} linked crates recorded for the first time",
+                    new.len().saturating_sub(1)
+                ));
+            } else {
+                for (k, v) in &new {
+                    match was.get(k) {
+                        Some(o) if o == v => {}
+                        Some(o) => d.push(format!("{k} {o} -> {v}")),
+                        None => d.push(format!("now links {k} {v}")),
+                    }
+                }
+                for (k, v) in &was {
+                    if !new.contains_key(k) {
+                        d.push(format!("no longer links {k} {v}"));
+                    }
+                }
             }
         }
         if self.seed != old.seed {

@@ -444,7 +444,7 @@ fn publish(
             "parameters": parts.params,
             "seed": parts.seed,
             "code_fingerprint": parts.code,
-            "linked": parts.linked,
+            "linked": parts.linked.map(),
             "inputs": parts.inputs,
             "provenance": record.provenance,
             "pipeline_wall_seconds": *wall.get_or_insert_with(pipeline_wall),

@@ -20,4 +20,6 @@ pub use exec::{
 };
 pub use plan::{Plan, Task, plan};
 pub use spec::{PipelineSpec, SpecError, load};
-pub use stage::{Code, Input, Param, Params, Scope, Stage, StageContext, StageError, Study};
+pub use stage::{
+    Code, Input, Linked, Param, Params, Scope, Stage, StageContext, StageError, Study,
+};

@@ -11,6 +11,8 @@ pub struct Task<'s> {
     pub experiment: String,
     pub stage_name: &'static str,
     pub stage: &'s dyn Stage,
+    /// The stage's code identity, computed once per stage of the plan.
+    pub code: std::sync::Arc<crate::stage::Code>,
     pub params: Params,
     pub seed: u64,
     /// Indices of the tasks whose outputs this one reads (always smaller than
@@ -166,6 +168,7 @@ pub fn plan<'s>(
         for name in order.iter().filter(|n| wanted.contains(n)) {
             let (_, st) = impls.iter().find(|(n, _)| n == name).unwrap();
             let st: &'s dyn Stage = st.as_ref();
+            let code = std::sync::Arc::new(st.code());
             match st.scope() {
                 Scope::PerPoint => {
                     for (pi, (point, rep)) in pts.iter().enumerate() {
@@ -201,6 +204,7 @@ pub fn plan<'s>(
                             experiment: e.name.clone(),
                             stage_name: name,
                             stage: st,
+                            code: code.clone(),
                             params,
                             seed: grid.seed + rep,
                             deps,
@@ -226,6 +230,7 @@ pub fn plan<'s>(
                         experiment: e.name.clone(),
                         stage_name: name,
                         stage: st,
+                        code: code.clone(),
                         params: base.clone(),
                         seed: grid.seed,
                         deps,
@@ -244,6 +249,7 @@ pub fn plan<'s>(
             experiment: String::new(),
             stage_name: FINALE_ID,
             stage,
+            code: std::sync::Arc::new(stage.code()),
             params: Params::new(),
             seed: 0,
             deps,

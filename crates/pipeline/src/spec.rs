@@ -314,9 +314,11 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
                     p.node(v, &kp, "empty list");
                 }
                 let mut vals = vec![];
+                // (a set, not a scan: a cluster-sized list has 10⁵ values)
+                let mut seen = std::collections::BTreeSet::new();
                 for (i, it) in items.iter().enumerate() {
                     if let Some(x) = checked_value(decl, it, &format!("{kp}[{i}]"), p) {
-                        if key == "cartesian" && vals.contains(&x) {
+                        if key == "cartesian" && !seen.insert(x.canonical()) {
                             p.node(
                                 it,
                                 &format!("{kp}[{i}]"),
@@ -360,8 +362,12 @@ fn read_grid(n: &Node, path: &str, study: Option<&StudyDecl>, p: &mut Problems) 
     if g.zip.iter().all(|(_, v)| v.len() == nzip) {
         let point =
             |i: usize| -> Vec<String> { g.zip.iter().map(|(_, v)| v[i].canonical()).collect() };
+        let mut first_of: BTreeMap<Vec<String>, usize> = BTreeMap::new();
         for i in 0..nzip {
-            if let Some(j) = (0..i).find(|&j| point(j) == point(i)) {
+            let pt = point(i);
+            let earlier = first_of.get(&pt).copied();
+            first_of.entry(pt).or_insert(i);
+            if let Some(j) = earlier {
                 p.node(
                     m.get("zip").unwrap_or(n),
                     &format!("{path}.zip"),

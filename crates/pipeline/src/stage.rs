@@ -59,6 +59,38 @@ pub enum Scope {
     Finale,
 }
 
+/// The compiler and locked crate versions a stage's code links, kept as one
+/// canonical text (`name version` pairs sorted by name, `;`-separated: one
+/// string to clone, hash and store per task, parsed only to explain a
+/// change).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Linked(std::sync::Arc<str>);
+
+impl Linked {
+    pub fn from_map(map: &BTreeMap<String, String>) -> Self {
+        let text: Vec<String> = map.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        Linked(text.join(";").into())
+    }
+    /// From the canonical text, as records store it (taken as it is: it was
+    /// written by [`Linked::text`]).
+    pub fn from_text(text: &str) -> Self {
+        Linked(text.into())
+    }
+    pub fn text(&self) -> &str {
+        &self.0
+    }
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    /// Name → version(s).
+    pub fn map(&self) -> BTreeMap<String, String> {
+        fingerprint::parse_linked(&self.0)
+    }
+    pub fn get(&self, name: &str) -> Option<String> {
+        self.map().remove(name)
+    }
+}
+
 /// What identifies a stage's code in its cache key: the fingerprint of its
 /// source (comments and formatting excluded) and the compiler and locked
 /// crate versions it links, by name (`rustc` → `1.95.0 (…)`, `nalgebra` →
@@ -66,7 +98,7 @@ pub enum Scope {
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Code {
     pub fingerprint: String,
-    pub linked: BTreeMap<String, String>,
+    pub linked: Linked,
 }
 
 impl Code {
@@ -93,7 +125,7 @@ impl Code {
         }
         Code {
             fingerprint,
-            linked: all,
+            linked: Linked::from_map(&all),
         }
     }
 }

@@ -464,7 +464,7 @@ fn explain_of(plan: &pipeline::Plan, cache: &Cache, task: &str) -> Result<i32> {
                 "kind   {} (schema {})\ncode   {}\nseed   {}",
                 p.kind, p.schema_version, p.code, p.seed
             );
-            for (k, v) in &p.linked {
+            for (k, v) in &p.linked.map() {
                 println!("links  {k} {v}");
             }
             for (k, v) in &p.params {
