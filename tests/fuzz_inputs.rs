@@ -253,20 +253,8 @@ fn the_pipeline_spec_reader_survives_mutated_experiments() {
             let text = mutated(&seeds[s], ops);
             std::fs::write(&file, &text).unwrap();
             if let Err(e) = pipeline::load(&dir.join("pipeline.yaml"), &studies) {
-                // the experiment's problems carry its path as written
-                // from the pipeline's directory
-                let text = e.to_string();
-                let name = if text.contains(&shown) {
-                    shown.clone()
-                } else {
-                    "./experiments/e.yaml".to_string()
-                };
-                let name = if text.contains(&name) {
-                    name
-                } else {
-                    dir.join("./experiments/e.yaml").display().to_string()
-                };
-                names_positions(&text, &name, e.count());
+                // every problem is the experiment's: it names that file
+                names_positions(&e.to_string(), &shown, e.count());
             }
             Ok(())
         })

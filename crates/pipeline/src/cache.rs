@@ -361,7 +361,7 @@ impl Cache {
 #[derive(Debug, thiserror::Error)]
 pub enum LockError {
     #[error(
-        "the store is locked by process {pid} on this host ({host}), another `repro` run; wait for it to finish (lock file {path})"
+        "locked by process {pid} on this host ({host}), another `repro` run; wait for it to finish (lock file {path})"
     )]
     Held {
         path: String,
@@ -369,7 +369,7 @@ pub enum LockError {
         host: String,
     },
     #[error(
-        "the store is locked by process {pid} on host {host}; if no `repro` runs there any more, remove {path}"
+        "locked by process {pid} on host {host}; if no `repro` runs there any more, remove {path}"
     )]
     OtherHost {
         path: String,
@@ -380,7 +380,8 @@ pub enum LockError {
     Unusable { path: String, message: String },
 }
 
-/// An exclusive lock on the store: `.repro/lock` holds "pid host".
+/// An exclusive lock: a file holding "pid host" (the store's is
+/// `.repro/lock`; `repro sim` takes `DIR/.sim.lock` for its output directory).
 pub struct Lock {
     path: PathBuf,
     /// Set when a stale lock was taken over (say so to the user).
@@ -402,7 +403,11 @@ impl Lock {
     /// held by a dead process on this host (kill -9), is taken over, with a
     /// notice.
     pub fn acquire(cache: &Cache) -> Result<Lock, LockError> {
-        let path = cache.dir.join("lock");
+        Lock::at(cache.dir.join("lock"))
+    }
+
+    /// Take the lock file `path` (see [`Lock::acquire`]).
+    pub fn at(path: PathBuf) -> Result<Lock, LockError> {
         let shown = path.display().to_string();
         let mut notice = None;
         for _ in 0..3 {
@@ -440,7 +445,7 @@ impl Lock {
                                 host: h,
                             });
                         }
-                        (Some(pid), Some(h)) if Path::new(&format!("/proc/{pid}")).exists() => {
+                        (Some(pid), Some(h)) if process_alive(pid) => {
                             return Err(LockError::Held {
                                 path: shown,
                                 pid,
@@ -484,4 +489,9 @@ impl Drop for Lock {
 
 pub fn hostname() -> String {
     host()
+}
+
+/// Whether process `pid` of this host is running.
+pub fn process_alive(pid: u32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
 }

@@ -136,9 +136,7 @@ fn stale_tmp(name: &str) -> bool {
     let Ok(pid) = pid.parse::<u32>() else {
         return false;
     };
-    host == crate::cache::hostname()
-        && pid != std::process::id()
-        && !std::path::Path::new(&format!("/proc/{pid}")).exists()
+    host == crate::cache::hostname() && !crate::cache::process_alive(pid)
 }
 
 /// Remove every object and record that no fresh task of `plans` (one per

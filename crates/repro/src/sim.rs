@@ -81,58 +81,6 @@ fn clear_previous_run(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `DIR/.sim.lock` (pid and host) while a run writes into DIR; a lock of a
-/// process of this host that is gone is taken over.
-struct OutLock(PathBuf);
-
-impl OutLock {
-    fn take(out: &Path) -> std::result::Result<OutLock, String> {
-        let path = out.join(".sim.lock");
-        let me = format!("{} {}", std::process::id(), pipeline::cache::hostname());
-        for _ in 0..2 {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(mut f) => {
-                    use std::io::Write;
-                    let _ = f.write_all(me.as_bytes());
-                    return Ok(OutLock(path));
-                }
-                Err(_) => {
-                    let held = std::fs::read_to_string(&path).unwrap_or_default();
-                    let mut it = held.split_whitespace();
-                    let (pid, host) = (it.next().and_then(|p| p.parse::<u32>().ok()), it.next());
-                    let alive = match (pid, host) {
-                        (Some(pid), Some(h)) if h == pipeline::cache::hostname() => {
-                            Path::new(&format!("/proc/{pid}")).exists()
-                        }
-                        // another host's, or unreadable: not ours to judge
-                        (Some(_), Some(_)) => true,
-                        _ => false,
-                    };
-                    if alive {
-                        return Err(format!(
-                            "{} is being written by another run (process {held}; {}): wait for it, or choose another --out",
-                            out.display(),
-                            path.display()
-                        ));
-                    }
-                    let _ = std::fs::remove_file(&path);
-                }
-            }
-        }
-        Err(format!("cannot take {}", path.display()))
-    }
-}
-
-impl Drop for OutLock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 /// The scenario's walls as geometry (what the VTK export draws).
 pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
     sc.walls
@@ -191,10 +139,15 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
         };
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         // one run at a time per directory, and never a mix of two runs' files
-        let _lock = match OutLock::take(out) {
-            Ok(l) => l,
-            Err(msg) => {
-                eprintln!("error: {msg}");
+        let _lock = match pipeline::Lock::at(out.join(".sim.lock")) {
+            Ok(l) => {
+                if let Some(n) = &l.notice {
+                    eprintln!("note: {n}");
+                }
+                l
+            }
+            Err(e) => {
+                eprintln!("error: {} is being written by another run: {e}", out.display());
                 return Ok(3);
             }
         };
