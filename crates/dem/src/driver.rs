@@ -19,9 +19,19 @@
 //! - a stop condition is checked after the observers at every multiple of
 //!   its interval (not at step 0).
 //!
+//! - with a [`Checkpointer`] ([`Driver::checkpoints`]), after the observers
+//!   and the stop condition of a step that is not the last, the driver asks
+//!   whether a checkpoint is due and, if so, collects every observer's state
+//!   ([`Observer::checkpoint`]) and the sink's ([`Sink::checkpoint`]) and
+//!   hands them with the world to the checkpointer; a run restored from one
+//!   ([`World::restore_state`], the observers' own restore, then
+//!   [`Driver::resume_after`]) goes on with the next step, bitwise as if it
+//!   had not stopped.
+//!
 //! Studies implement [`Observer`] for what they measure; they do not write
 //! step loops.
 
+use crate::checkpoint::Checkpointer;
 use crate::error::DemError;
 use crate::math::Dim;
 use crate::sink::{Sink, SinkError};
@@ -75,6 +85,14 @@ pub trait Observer<D: Dim> {
         false
     }
     fn observe(&mut self, at: &mut Sample<'_, D>) -> Result<(), SinkError>;
+    /// The observer's state for a checkpoint: its accumulators and counters;
+    /// an observer that writes files closes what it has written so far into
+    /// a part that survives a kill (see `store::TableWriter::checkpoint`).
+    /// The observer's owner restores it before resuming. Default: an
+    /// observer without state.
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        Ok(vec![])
+    }
 }
 
 /// The world as an observer sees it: read-only, except for the touched
@@ -136,6 +154,8 @@ pub struct Driver<'a, D: Dim> {
     sink: Option<&'a mut dyn Sink>,
     stop: Option<(Schedule, StopFn<'a, D>)>,
     progress: Option<&'a mut dyn FnMut(f64)>,
+    checkpoints: Option<&'a mut dyn Checkpointer<D>>,
+    resume: Option<u64>,
 }
 
 impl<D: Dim> Default for Driver<'_, D> {
@@ -151,7 +171,23 @@ impl<'a, D: Dim> Driver<'a, D> {
             sink: None,
             stop: None,
             progress: None,
+            checkpoints: None,
+            resume: None,
         }
+    }
+
+    /// Take checkpoints when `c` says one is due (see the module notes).
+    pub fn checkpoints(mut self, c: &'a mut dyn Checkpointer<D>) -> Self {
+        self.checkpoints = Some(c);
+        self
+    }
+
+    /// Go on from a checkpoint taken after step `step` of this run: the world
+    /// and the observers have been restored from it, so the run starts with
+    /// step `step + 1` (no step-0 preparation, no observers at `step`).
+    pub fn resume_after(mut self, step: u64) -> Self {
+        self.resume = Some(step);
+        self
     }
 
     /// Add an observer; observers due at the same step fire in this order.
@@ -204,7 +240,14 @@ impl<'a, D: Dim> Driver<'a, D> {
         manage: bool,
     ) -> Result<Outcome, DemError> {
         let report = steps.map(|n| (n / 200).max(1));
-        let mut s = 0u64;
+        let mut s = self.resume.map_or(0, |k| k + 1);
+        if let (Some(n), Some(r)) = (steps, self.resume)
+            && r >= n
+        {
+            return Err(DemError::Setup(format!(
+                "a checkpoint after step {r} of a run of {n} steps cannot be resumed"
+            )));
+        }
         let stopped = loop {
             if manage {
                 let read = self
@@ -243,6 +286,21 @@ impl<'a, D: Dim> Driver<'a, D> {
             if Some(s) == steps {
                 break false;
             }
+            if let Some(ck) = self.checkpoints.as_deref_mut()
+                && ck.due(s)
+            {
+                let mut states = Vec::with_capacity(self.observers.len() + 1);
+                for o in self.observers.iter_mut() {
+                    states.push(o.checkpoint()?);
+                }
+                if let Some(k) = self.sink.as_deref_mut() {
+                    states.push(k.checkpoint()?);
+                }
+                ck.save(w, s, states)?;
+                if ck.stop_now() {
+                    return Err(DemError::Interrupted { step: s });
+                }
+            }
             s += 1;
         };
         if let Some(p) = self.progress.as_deref_mut() {
@@ -278,6 +336,31 @@ impl<D: Dim> Observer<D> for Frames {
         self.written += 1;
         Ok(())
     }
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        Ok(self.written.to_le_bytes().to_vec())
+    }
+}
+
+/// Restore the written count of [`Frames`] or [`Contacts`] from its checkpoint.
+fn written_from(b: &[u8]) -> Result<u64, crate::checkpoint::CheckpointError> {
+    let mut d = crate::checkpoint::Decoder::new(b);
+    let n = d.u64("an observer's count")?;
+    d.finish("an observer's count")?;
+    Ok(n)
+}
+
+impl Frames {
+    pub fn restore(&mut self, b: &[u8]) -> Result<(), crate::checkpoint::CheckpointError> {
+        self.written = written_from(b)?;
+        Ok(())
+    }
+}
+
+impl Contacts {
+    pub fn restore(&mut self, b: &[u8]) -> Result<(), crate::checkpoint::CheckpointError> {
+        self.written = written_from(b)?;
+        Ok(())
+    }
 }
 
 /// Contact snapshots into the driver's sink every `every` steps.
@@ -308,6 +391,9 @@ impl<D: Dim> Observer<D> for Contacts {
             .contacts(t, step, &cs)?;
         self.written += 1;
         Ok(())
+    }
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        Ok(self.written.to_le_bytes().to_vec())
     }
 }
 

@@ -22,6 +22,10 @@ pub enum DemError {
     },
     #[error("invalid setup: {0}")]
     Setup(String),
+    #[error("the run was stopped after step {step} (a checkpoint was written)")]
+    Interrupted { step: u64 },
+    #[error("cannot resume: {0}")]
+    Checkpoint(#[from] crate::checkpoint::CheckpointError),
     #[error("output sink failed: {0}")]
     Sink(#[from] Box<dyn std::error::Error + Send + Sync>),
 }

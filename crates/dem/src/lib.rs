@@ -15,6 +15,7 @@ pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 /// (`rustc 1.95.0 (…);nalgebra 0.34.2;…`), for cache keys.
 pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
+pub mod checkpoint;
 pub mod contact;
 pub mod driver;
 pub mod error;

@@ -1,6 +1,7 @@
 //! Initial packings: size distributions, random non-overlapping insertion and
 //! jittered lattices in a region, and settling under gravity.
 
+use crate::checkpoint::Checkpointer;
 use crate::driver::Driver;
 use crate::error::DemError;
 use crate::math::Dim;
@@ -313,14 +314,34 @@ pub struct Settle {
 /// met (false: `max_time` ran out).
 pub fn settle<D: Dim>(world: &mut World<D>, s: &Settle) -> Result<(f64, bool), DemError> {
     let t0 = world.time();
+    settle_resumable(world, s, t0, None, None)
+}
+
+/// [`settle`] with checkpoints, or resumed from one: `t0` is the time the
+/// settling began (recorded with the checkpoint, since `max_time` counts from
+/// it) and `resume_after` the run step the checkpoint was taken after (the
+/// world restored from it).
+pub fn settle_resumable<D: Dim>(
+    world: &mut World<D>,
+    s: &Settle,
+    t0: f64,
+    checkpoints: Option<&mut dyn Checkpointer<D>>,
+    resume_after: Option<u64>,
+) -> Result<(f64, bool), DemError> {
     let n = world.len().max(1) as f64;
     let mut met = false;
-    Driver::new()
-        .stop_when(s.check_every, |w| {
-            met = w.kinetic_energy() < s.ke_per_particle * n && w.max_speed() < s.max_speed;
-            met || w.time() - t0 >= s.max_time
-        })
-        .run(world, None)?;
+    let mut d = Driver::new().stop_when(s.check_every, |w| {
+        met = w.kinetic_energy() < s.ke_per_particle * n && w.max_speed() < s.max_speed;
+        met || w.time() - t0 >= s.max_time
+    });
+    if let Some(c) = checkpoints {
+        d = d.checkpoints(c);
+    }
+    if let Some(k) = resume_after {
+        d = d.resume_after(k);
+    }
+    d.run(world, None)?;
+    drop(d);
     Ok((world.time() - t0, met))
 }
 

@@ -18,6 +18,12 @@ pub trait Sink {
     ) -> Result<(), SinkError> {
         Ok(())
     }
+    /// Make what has been written so far survive a kill and return what is
+    /// needed to go on writing after a restart (driver checkpoints). Default:
+    /// this sink cannot be checkpointed.
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        Err("this output sink cannot be checkpointed".into())
+    }
 }
 
 /// Keeps everything in memory (tests, analysis on the fly).
@@ -54,5 +60,8 @@ pub struct NullSink;
 impl Sink for NullSink {
     fn frame(&mut self, _: f64, _: u64, _: &[ParticleState]) -> Result<(), SinkError> {
         Ok(())
+    }
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        Ok(vec![])
     }
 }

@@ -8,6 +8,7 @@
 //! cells implement the same trait later: `advance` lets a wall move itself each
 //! step, and `probe` can become a per-element query.
 
+use crate::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::math::{Dim, Vector};
 
 /// Where a particle touches a wall.
@@ -64,6 +65,26 @@ pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
     fn set_motion(&mut self, _m: SurfaceMotion<D>) {}
     /// A short name for diagnostics.
     fn kind(&self) -> &'static str;
+    /// Write the wall's state (geometry and motion: everything `advance`
+    /// and `set_motion` can change) into a checkpoint.
+    fn save_state(&self, e: &mut Encoder);
+    /// Read back what [`Wall::save_state`] wrote.
+    fn restore_state(&mut self, d: &mut Decoder<'_>) -> Result<(), CheckpointError>;
+}
+
+impl<D: Dim> SurfaceMotion<D> {
+    pub fn save(&self, e: &mut Encoder) {
+        e.vector(self.center);
+        e.vector(self.omega);
+        e.vector(self.velocity);
+    }
+    pub fn restore(d: &mut Decoder<'_>) -> Result<Self, CheckpointError> {
+        Ok(SurfaceMotion {
+            center: d.vector("wall motion")?,
+            omega: d.vector("wall motion")?,
+            velocity: d.vector("wall motion")?,
+        })
+    }
 }
 
 /// Infinite plane through `point`; particles live on the side `normal` points to.
@@ -103,6 +124,17 @@ impl<D: Dim> Wall<D> for Plane<D> {
     }
     fn kind(&self) -> &'static str {
         "plane"
+    }
+    fn save_state(&self, e: &mut Encoder) {
+        e.vector(self.point);
+        e.vector(self.normal);
+        self.motion.save(e);
+    }
+    fn restore_state(&mut self, d: &mut Decoder<'_>) -> Result<(), CheckpointError> {
+        self.point = d.vector("plane")?;
+        self.normal = d.vector("plane")?;
+        self.motion = SurfaceMotion::restore(d)?;
+        Ok(())
     }
 }
 
@@ -171,6 +203,19 @@ impl<D: Dim> Wall<D> for Cylinder<D> {
     }
     fn kind(&self) -> &'static str {
         "cylinder"
+    }
+    fn save_state(&self, e: &mut Encoder) {
+        e.vector(self.point);
+        e.vector(self.axis);
+        e.f64(self.radius);
+        self.motion.save(e);
+    }
+    fn restore_state(&mut self, d: &mut Decoder<'_>) -> Result<(), CheckpointError> {
+        self.point = d.vector("cylinder")?;
+        self.axis = d.vector("cylinder")?;
+        self.radius = d.f64("cylinder")?;
+        self.motion = SurfaceMotion::restore(d)?;
+        Ok(())
     }
 }
 

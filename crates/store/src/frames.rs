@@ -5,7 +5,7 @@
 //! (SI units in the field metadata; 2D runs have z = vz = wx = wy = 0).
 //! `contacts.parquet`: one row per touching contact per snapshot.
 
-use crate::table::{Cell, ColType::*, StoreError, TableSchema, TableWriter, col};
+use crate::table::{Cell, ColType::*, StoreError, TableMark, TableSchema, TableWriter, col};
 use std::path::Path;
 
 /// File names of a simulation's output directory.
@@ -116,6 +116,44 @@ impl SimWriter {
             )?)
         } else {
             None
+        };
+        Ok(SimWriter { frames, contacts })
+    }
+
+    /// Checkpoint both tables into parts in `dir` ([`TableWriter::checkpoint`]):
+    /// (frames, contacts if written).
+    pub fn checkpoint(&mut self, dir: &Path) -> Result<(TableMark, Option<TableMark>), StoreError> {
+        let f = self.frames.checkpoint(dir)?;
+        let c = match self.contacts.as_mut() {
+            Some(c) => Some(c.checkpoint(dir)?),
+            None => None,
+        };
+        Ok((f, c))
+    }
+
+    /// Go on after a checkpoint ([`TableWriter::resume`]).
+    pub fn resume(
+        dir: &Path,
+        meta: &[(String, String)],
+        parts: &Path,
+        marks: (TableMark, Option<TableMark>),
+    ) -> Result<Self, StoreError> {
+        let frames = TableWriter::resume(
+            &dir.join(FRAMES_FILE),
+            frames_schema(),
+            meta,
+            parts,
+            marks.0,
+        )?;
+        let contacts = match marks.1 {
+            Some(m) => Some(TableWriter::resume(
+                &dir.join(CONTACTS_FILE),
+                contacts_schema(),
+                meta,
+                parts,
+                m,
+            )?),
+            None => None,
         };
         Ok(SimWriter { frames, contacts })
     }

@@ -18,5 +18,6 @@ pub use frames::{ContactRow, ParticleRow, SimWriter, contacts_schema, frames_sch
 pub use hash::{hash_bytes, hash_file};
 pub use read::{ColumnData, Table, read_table};
 pub use table::{
-    Cell, ColType, Column, SCHEMA_VERSION, StoreError, TableSchema, TableWriter, col, write_atomic,
+    Cell, ColType, Column, SCHEMA_VERSION, StoreError, TableMark, TableSchema, TableWriter, col,
+    write_atomic,
 };

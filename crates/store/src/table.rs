@@ -142,6 +142,43 @@ impl Builder {
             ColType::Str => Builder::Str(StringBuilder::new()),
         }
     }
+    /// Append rows `off..off + len` of a column read back from a part.
+    fn extend(&mut self, a: &ArrayRef, off: usize, len: usize) -> Result<(), String> {
+        use arrow_array::cast::AsArray;
+        use arrow_array::types::{Float64Type, Int64Type, UInt32Type, UInt64Type};
+        let wrong = || format!("a part has a {} column", a.data_type());
+        match self {
+            Builder::F64(b) => b.append_slice(
+                &a.as_primitive_opt::<Float64Type>()
+                    .ok_or_else(wrong)?
+                    .values()[off..off + len],
+            ),
+            Builder::I64(b) => b.append_slice(
+                &a.as_primitive_opt::<Int64Type>()
+                    .ok_or_else(wrong)?
+                    .values()[off..off + len],
+            ),
+            Builder::U64(b) => b.append_slice(
+                &a.as_primitive_opt::<UInt64Type>()
+                    .ok_or_else(wrong)?
+                    .values()[off..off + len],
+            ),
+            Builder::U32(b) => b.append_slice(
+                &a.as_primitive_opt::<UInt32Type>()
+                    .ok_or_else(wrong)?
+                    .values()[off..off + len],
+            ),
+            Builder::Bool(b) => {
+                let v = a.as_boolean_opt().ok_or_else(wrong)?;
+                (off..off + len).for_each(|k| b.append_value(v.value(k)));
+            }
+            Builder::Str(b) => {
+                let v = a.as_string_opt::<i32>().ok_or_else(wrong)?;
+                (off..off + len).for_each(|k| b.append_value(v.value(k)));
+            }
+        }
+        Ok(())
+    }
     fn finish(&mut self) -> ArrayRef {
         match self {
             Builder::F64(b) => Arc::new(b.finish()),
@@ -155,6 +192,16 @@ impl Builder {
 }
 
 /// Streams rows of one [`TableSchema`] into a Parquet file, atomically.
+///
+/// A writer can be checkpointed ([`TableWriter::checkpoint`]): what it has
+/// written since the last checkpoint is closed into a *part*, a complete
+/// Parquet file in the checkpoint's directory, so that it survives a kill;
+/// [`TableWriter::resume`] goes on after the last part. A table written in
+/// parts is assembled at [`TableWriter::finish`] by streaming the parts'
+/// rows, in order, through the same row batching as a table written in one
+/// go, so the published file is byte-for-byte the one an uninterrupted
+/// writer produces (tested): when and how often checkpoints were taken never
+/// shows in the output.
 pub struct TableWriter {
     schema: TableSchema,
     arrow: SchemaRef,
@@ -164,6 +211,16 @@ pub struct TableWriter {
     writer: Option<ArrowWriter<File>>,
     tmp: PathBuf,
     dest: PathBuf,
+    /// Parts closed by checkpoints, in order.
+    parts: Vec<PathBuf>,
+}
+
+/// Where a [`TableWriter`] stood at a checkpoint: the parts it had closed
+/// and the rows they hold.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct TableMark {
+    pub parts: u32,
+    pub rows: u64,
 }
 
 /// Rows buffered before a row group is written.
@@ -185,18 +242,8 @@ impl TableWriter {
                 source,
             })?;
         }
-        let file = File::create(&tmp).map_err(|source| StoreError::Io {
-            path: path.clone(),
-            source,
-        })?;
         let arrow = schema.arrow(meta);
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(3).expect("valid level"),
-            ))
-            .build();
-        let writer = ArrowWriter::try_new(file, arrow.clone(), Some(props))
-            .map_err(|source| StoreError::Parquet { path, source })?;
+        let writer = open_stream(&tmp, &arrow, &path)?;
         let builders = schema.columns.iter().map(|c| Builder::new(c.ty)).collect();
         Ok(TableWriter {
             schema,
@@ -207,7 +254,86 @@ impl TableWriter {
             writer: Some(writer),
             tmp,
             dest: dest.to_path_buf(),
+            parts: vec![],
         })
+    }
+
+    /// The file of part `k` of `dest` in `dir`.
+    fn part_path(dest: &Path, dir: &Path, k: u32) -> PathBuf {
+        let name = dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        dir.join(format!("{name}.part{k:05}"))
+    }
+
+    /// Close the rows written since the last checkpoint into the next part
+    /// in `dir` (written to a temporary name, fsynced, renamed) and go on in
+    /// a new stream. The returned mark is what [`TableWriter::resume`] needs.
+    pub fn checkpoint(&mut self, dir: &Path) -> Result<TableMark, StoreError> {
+        self.flush()?;
+        let path = self.path();
+        std::fs::create_dir_all(dir).map_err(|source| StoreError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+        let w = self.writer.take().expect("open");
+        let file = w.into_inner().map_err(|source| StoreError::Parquet {
+            path: path.clone(),
+            source,
+        })?;
+        file.sync_all().map_err(|source| StoreError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        drop(file);
+        let part = Self::part_path(&self.dest, dir, self.parts.len() as u32);
+        std::fs::rename(&self.tmp, &part).map_err(|source| StoreError::Io {
+            path: part.display().to_string(),
+            source,
+        })?;
+        self.parts.push(part);
+        self.writer = Some(open_stream(&self.tmp, &self.arrow, &path)?);
+        Ok(TableMark {
+            parts: self.parts.len() as u32,
+            rows: self.rows_total,
+        })
+    }
+
+    /// Go on writing `dest` after the checkpoint `mark` whose parts are in
+    /// `dir`: parts a later, unfinished checkpoint left behind are removed;
+    /// a missing part is an error.
+    pub fn resume(
+        dest: &Path,
+        schema: TableSchema,
+        meta: &[(String, String)],
+        dir: &Path,
+        mark: TableMark,
+    ) -> Result<Self, StoreError> {
+        let mut w = TableWriter::create(dest, schema, meta)?;
+        for k in 0..mark.parts {
+            let part = Self::part_path(dest, dir, k);
+            if !part.is_file() {
+                return Err(StoreError::Io {
+                    path: part.display().to_string(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        "a part of the checkpoint is missing",
+                    ),
+                });
+            }
+            w.parts.push(part);
+        }
+        let mut k = mark.parts;
+        loop {
+            let stale = Self::part_path(dest, dir, k);
+            if std::fs::remove_file(&stale).is_err() {
+                break;
+            }
+            k += 1;
+        }
+        w.rows_total = mark.rows;
+        Ok(w)
     }
 
     fn path(&self) -> String {
@@ -276,8 +402,12 @@ impl TableWriter {
         self.rows_total
     }
 
-    /// Finish the file and rename it into place.
+    /// Finish the file and rename it into place (a table written in parts
+    /// is assembled from them first, see [`TableWriter`]).
     pub fn finish(mut self) -> Result<PathBuf, StoreError> {
+        if !self.parts.is_empty() {
+            self.assemble()?;
+        }
         self.flush()?;
         let path = self.path();
         let w = self.writer.take().expect("open");
@@ -293,6 +423,104 @@ impl TableWriter {
         std::fs::rename(&self.tmp, &self.dest).map_err(|source| StoreError::Io { path, source })?;
         Ok(self.dest.clone())
     }
+}
+
+impl TableWriter {
+    /// Replace the stream by one holding every part's rows and then the
+    /// current stream's, pushed through the same row batching as [`push`](Self::push).
+    fn assemble(&mut self) -> Result<(), StoreError> {
+        use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+        let dir = self.parts[0]
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        // the rows since the last checkpoint become the last part
+        self.checkpoint(&dir)?;
+        let parts = std::mem::take(&mut self.parts);
+        let path = self.path();
+        // a fresh stream (the one `checkpoint` opened holds nothing)
+        self.writer = Some(open_stream(&self.tmp, &self.arrow, &path)?);
+        let total = self.rows_total;
+        self.rows_total = 0;
+        for part in &parts {
+            let pp = part.display().to_string();
+            let file = File::open(part).map_err(|source| StoreError::Io {
+                path: pp.clone(),
+                source,
+            })?;
+            let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+                .and_then(|b| b.with_batch_size(ROW_GROUP).build())
+                .map_err(|source| StoreError::Parquet {
+                    path: pp.clone(),
+                    source,
+                })?;
+            for batch in reader {
+                let batch = batch.map_err(|source| StoreError::Arrow {
+                    path: pp.clone(),
+                    source,
+                })?;
+                if batch.num_columns() != self.builders.len() {
+                    return Err(StoreError::Schema {
+                        path: pp,
+                        column: String::new(),
+                        message: format!(
+                            "part has {} columns, the table {}",
+                            batch.num_columns(),
+                            self.builders.len()
+                        ),
+                    });
+                }
+                let mut off = 0;
+                while off < batch.num_rows() {
+                    let len = (ROW_GROUP - self.rows).min(batch.num_rows() - off);
+                    for (b, a) in self.builders.iter_mut().zip(batch.columns()) {
+                        b.extend(a, off, len)
+                            .map_err(|message| StoreError::Schema {
+                                path: pp.clone(),
+                                column: String::new(),
+                                message,
+                            })?;
+                    }
+                    off += len;
+                    self.rows += len;
+                    self.rows_total += len as u64;
+                    if self.rows >= ROW_GROUP {
+                        self.flush()?;
+                    }
+                }
+            }
+        }
+        if self.rows_total != total {
+            return Err(StoreError::Damaged {
+                path,
+                message: format!(
+                    "its parts hold {} rows, {} were written",
+                    self.rows_total, total
+                ),
+            });
+        }
+        for part in &parts {
+            let _ = std::fs::remove_file(part);
+        }
+        Ok(())
+    }
+}
+
+/// A new Parquet stream at `tmp` (zstd level 3).
+fn open_stream(tmp: &Path, arrow: &SchemaRef, path: &str) -> Result<ArrowWriter<File>, StoreError> {
+    let file = File::create(tmp).map_err(|source| StoreError::Io {
+        path: path.to_string(),
+        source,
+    })?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(
+            ZstdLevel::try_new(3).expect("valid level"),
+        ))
+        .build();
+    ArrowWriter::try_new(file, arrow.clone(), Some(props)).map_err(|source| StoreError::Parquet {
+        path: path.to_string(),
+        source,
+    })
 }
 
 impl Drop for TableWriter {

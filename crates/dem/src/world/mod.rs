@@ -38,6 +38,7 @@ mod neighbors;
 mod observe;
 mod pairs;
 mod setup;
+mod state;
 mod step;
 mod walls;
 

@@ -1,0 +1,258 @@
+//! The world's complete dynamic state as checkpoint bytes (see
+//! [`crate::checkpoint`]): saved without touching anything (the pending half
+//! kick stays pending), restored into a world built from the same setup.
+
+use super::{BlockPlan, WallSlot, World};
+use crate::checkpoint::{CheckpointError, Decoder, Encoder};
+use crate::math::{Dim, Vector};
+use crate::neighbor::VerletList;
+
+const MAGIC: &str = "repro-world";
+
+impl<D: Dim> World<D> {
+    /// Every bit of state the next step reads. Scratch that the next force
+    /// evaluation rebuilds (the block plan of the pair pass, which depends on
+    /// the thread count but never changes results, and the recorded pair
+    /// forces) is left out.
+    pub fn save_state(&self) -> Vec<u8> {
+        let mut e = Encoder::new();
+        e.magic(MAGIC);
+        e.u32(D::D as u32);
+        e.u64(self.len() as u64);
+        e.u64(self.walls.len() as u64);
+        e.f64(self.cfg.dt);
+        e.vector(self.cfg.gravity);
+        e.f64(self.skin);
+        e.f64(self.time);
+        e.u64(self.step);
+        e.u64(self.rebuilds);
+        e.bool(self.need_rebuild);
+        e.bool(self.kick_pending);
+        e.bool(self.record);
+        e.u64s(&self.id);
+        e.vectors(&self.x);
+        e.vectors(&self.v);
+        e.vectors(&self.w);
+        e.vectors(&self.f);
+        e.vectors(&self.t);
+        e.f64s(&self.r);
+        e.f64s(&self.inv_m);
+        e.f64s(&self.inv_i);
+        e.u32s(&self.species);
+        e.u32s(&self.tag);
+        e.u8s(&self.touched);
+        e.vectors(&self.x_ref);
+        e.u32s(&self.nl.start);
+        e.u32s(&self.nl.j);
+        e.u32s(&self.nl.rev_start);
+        e.u32s(&self.nl.rev);
+        e.vectors(&self.hist);
+        e.u8s(&self.pflags);
+        e.u64(self.wall_slots.len() as u64);
+        for s in &self.wall_slots {
+            e.vector(s.hist);
+            e.vector(s.force);
+            e.u8(s.flags);
+        }
+        e.u8s(&self.wall_touch);
+        e.u64(self.wall_cand.len() as u64);
+        for c in &self.wall_cand {
+            e.u32s(c);
+        }
+        for w in &self.walls {
+            e.str(w.kind());
+            w.save_state(&mut e);
+        }
+        e.bytes
+    }
+
+    /// Put back what [`World::save_state`] wrote. The world must have been
+    /// built from the same setup: the same walls (kinds and order), pair
+    /// table and materials; its particles are replaced. Every length is
+    /// checked against the others, so a foreign or damaged state is an
+    /// error, not a misread run.
+    pub fn restore_state(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
+        let mismatch = |m: String| CheckpointError::Mismatch(m);
+        let mut d = Decoder::new(bytes);
+        d.magic(MAGIC)?;
+        let dim = d.u32("the dimension")? as usize;
+        if dim != D::D {
+            return Err(mismatch(format!(
+                "it holds a {dim}D world, this run is {}D",
+                D::D
+            )));
+        }
+        let n = d.u64("the particle count")? as usize;
+        let nw = d.u64("the wall count")? as usize;
+        if nw != self.walls.len() {
+            return Err(mismatch(format!(
+                "it has {nw} walls, this run {}",
+                self.walls.len()
+            )));
+        }
+        let dt = d.f64("dt")?;
+        let gravity = d.vector("gravity")?;
+        let skin = d.f64("skin")?;
+        let time = d.f64("time")?;
+        let step = d.u64("step")?;
+        let rebuilds = d.u64("rebuilds")?;
+        let need_rebuild = d.bool("flags")?;
+        let kick_pending = d.bool("flags")?;
+        let record = d.bool("flags")?;
+        let id = d.u64s("ids")?;
+        let x = d.vectors("positions")?;
+        let v = d.vectors("velocities")?;
+        let w = d.vectors("angular velocities")?;
+        let f = d.vectors("forces")?;
+        let t = d.vectors("torques")?;
+        let r = d.f64s("radii")?;
+        let inv_m = d.f64s("masses")?;
+        let inv_i = d.f64s("inertias")?;
+        let species = d.u32s("species")?;
+        let tag = d.u32s("tags")?;
+        let touched = d.u8s("touched flags")?;
+        let x_ref = d.vectors("reference positions")?;
+        let nl = VerletList {
+            start: d.u32s("the Verlet list")?,
+            j: d.u32s("the Verlet list")?,
+            rev_start: d.u32s("the Verlet list")?,
+            rev: d.u32s("the Verlet list")?,
+        };
+        let hist = d.vectors("tangential histories")?;
+        let pflags = d.u8s("pair flags")?;
+        let ns = d.u64("wall slots")? as usize;
+        if ns != n * nw {
+            return Err(mismatch(format!(
+                "{ns} wall slots for {n} particles and {nw} walls"
+            )));
+        }
+        let mut wall_slots = Vec::with_capacity(ns);
+        for _ in 0..ns {
+            wall_slots.push(WallSlot {
+                hist: d.vector("wall slots")?,
+                force: d.vector("wall slots")?,
+                flags: d.u8("wall slots")?,
+            });
+        }
+        let wall_touch = d.u8s("wall flags")?;
+        let nc = d.u64("wall candidates")? as usize;
+        if nc != nw && nc != 0 {
+            return Err(mismatch(format!("{nc} candidate lists for {nw} walls")));
+        }
+        let mut wall_cand = Vec::with_capacity(nc);
+        for _ in 0..nc {
+            wall_cand.push(d.u32s("wall candidates")?);
+        }
+        let per_particle = [
+            ("ids", id.len()),
+            ("velocities", v.len()),
+            ("angular velocities", w.len()),
+            ("forces", f.len()),
+            ("torques", t.len()),
+            ("radii", r.len()),
+            ("masses", inv_m.len()),
+            ("inertias", inv_i.len()),
+            ("species", species.len()),
+            ("tags", tag.len()),
+            ("touched flags", touched.len()),
+            ("reference positions", x_ref.len()),
+        ];
+        if wall_touch.len() != n * nw {
+            return Err(mismatch(format!(
+                "{} wall flags for {n} particles and {nw} walls",
+                wall_touch.len()
+            )));
+        }
+        for (what, len) in per_particle {
+            if len != n || x.len() != n {
+                return Err(mismatch(format!("{len} {what} for {n} particles")));
+            }
+        }
+        let pairs = nl.j.len();
+        // a world saved before its first list build has no list yet
+        let unbuilt = need_rebuild && nl.start.is_empty() && pairs == 0;
+        if !unbuilt
+            && (nl.start.len() != n + 1
+                || nl.rev_start.len() != n + 1
+                || nl.rev.len() != pairs
+                || hist.len() != pairs
+                || pflags.len() != pairs
+                || nl.start.last().is_some_and(|&s| s as usize != pairs)
+                || nl.j.iter().any(|&j| j as usize >= n)
+                || nl.rev.iter().any(|&k| k as usize >= pairs)
+                || wall_cand.iter().flatten().any(|&k| k as usize >= n))
+        {
+            return Err(mismatch("the Verlet list is inconsistent".into()));
+        }
+        if let Some(&s) = species
+            .iter()
+            .find(|&&s| s as usize >= self.table.species())
+        {
+            return Err(mismatch(format!(
+                "species {s} is not in this run's pair table"
+            )));
+        }
+        // the walls last: same kinds in the same order, then their state; a
+        // failure part-way puts back what was there
+        let mut before = Encoder::new();
+        for w in &self.walls {
+            w.save_state(&mut before);
+        }
+        let mut walls = std::mem::take(&mut self.walls);
+        let restored = (|| {
+            for (k, wall) in walls.iter_mut().enumerate() {
+                let kind = d.str("a wall kind")?;
+                if kind != wall.kind() {
+                    return Err(mismatch(format!(
+                        "wall {k} is a {kind} there and a {} here",
+                        wall.kind()
+                    )));
+                }
+                wall.restore_state(&mut d)?;
+            }
+            d.finish("the world")
+        })();
+        if restored.is_err() {
+            let mut back = Decoder::new(&before.bytes);
+            for w in walls.iter_mut() {
+                w.restore_state(&mut back)
+                    .expect("a wall reads back its own state");
+            }
+        }
+        self.walls = walls;
+        restored?;
+        self.cfg.dt = dt;
+        self.cfg.gravity = gravity;
+        self.skin = skin;
+        self.time = time;
+        self.step = step;
+        self.rebuilds = rebuilds;
+        self.need_rebuild = need_rebuild;
+        self.kick_pending = kick_pending;
+        self.record = record;
+        self.id = id;
+        self.x = x;
+        self.v = v;
+        self.w = w;
+        self.f = f;
+        self.t = t;
+        self.r = r;
+        self.inv_m = inv_m;
+        self.inv_i = inv_i;
+        self.species = species;
+        self.tag = tag;
+        self.touched = touched;
+        self.x_ref = x_ref;
+        self.rec_force = vec![D::V::zero(); pairs];
+        self.rec_valid = false;
+        self.nl = nl;
+        self.hist = hist;
+        self.pflags = pflags;
+        self.remote_force = vec![];
+        self.plan = BlockPlan::default();
+        self.wall_slots = wall_slots;
+        self.wall_touch = wall_touch;
+        self.wall_cand = wall_cand;
+        Ok(())
+    }
+}
