@@ -163,7 +163,7 @@ impl<'a> Decoder<'a> {
             Some(b) if b <= left => Ok(n as usize),
             _ => Err(CheckpointError::Truncated {
                 what,
-                needed: usize::MAX.min(n.saturating_mul(size as u64).saturating_sub(left) as usize),
+                needed: n.saturating_mul(size as u64).saturating_sub(left) as usize,
             }),
         }
     }

@@ -428,11 +428,43 @@ pub fn run<D: Dim>(
     sink: &mut dyn Sink,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunStats, DemError> {
+    run_with(world, plan, sink, progress, None, None)
+}
+
+/// [`run`] with checkpoints, or resumed from one. The states a checkpoint
+/// of this run holds are, in order: the frames observer's (if frames are
+/// written), the contacts observer's (if snapshots are taken), then the
+/// sink's ([`Sink::checkpoint`]). To resume, restore the world and the sink
+/// from the checkpoint and pass `(step, states)`.
+pub fn run_with<D: Dim>(
+    world: &mut World<D>,
+    plan: &RunPlan,
+    sink: &mut dyn Sink,
+    progress: &mut dyn FnMut(f64),
+    checkpoints: Option<&mut dyn Checkpointer<D>>,
+    resume: Option<(u64, &[Vec<u8>])>,
+) -> Result<RunStats, DemError> {
     world.check_time_step()?;
     let dt = world.dt();
     let steps = (plan.duration / dt).round() as u64;
     let mut frames = every(plan.frames_every, dt).map(Frames::every);
     let mut contacts = every(plan.contacts_every, dt).map(Contacts::every);
+    if let Some((_, states)) = resume {
+        let mut it = states.iter();
+        let mut next = || {
+            it.next().ok_or_else(|| {
+                crate::checkpoint::CheckpointError::Mismatch(
+                    "it holds fewer observer states than this run has observers".into(),
+                )
+            })
+        };
+        if let Some(f) = frames.as_mut() {
+            f.restore(next()?)?;
+        }
+        if let Some(c) = contacts.as_mut() {
+            c.restore(next()?)?;
+        }
+    }
     // pair forces are only stored for the evaluations a snapshot reads (with
     // no snapshots at all, for none)
     world.set_record_contacts(false);
@@ -443,6 +475,12 @@ pub fn run<D: Dim>(
         }
         if let Some(c) = contacts.as_mut() {
             d = d.observe(c);
+        }
+        if let Some(c) = checkpoints {
+            d = d.checkpoints(c);
+        }
+        if let Some((k, _)) = resume {
+            d = d.resume_after(k);
         }
         d.run(world, Some(steps))
     };

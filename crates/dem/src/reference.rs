@@ -203,6 +203,13 @@ impl ReferenceDrum {
         Driver::new().run(&mut w, Some(settle_steps))?;
         self.spin(&mut w, self.omega);
         Driver::new().run(&mut w, Some(spin_steps))?;
+        self.use_model(&mut w, model)?;
+        Ok(w)
+    }
+
+    /// Switch a bed prepared with the Hooke law (as [`ReferenceDrum::prepared`]
+    /// does it, and as `repro bench drum` keeps it) to `model`.
+    pub fn use_model(&self, w: &mut World<Dim3>, model: DrumModel) -> Result<(), DemError> {
         if model != DrumModel::Hooke {
             let (table, contact, dt, mats) = self.contact(model);
             w.table = table;
@@ -211,7 +218,7 @@ impl ReferenceDrum {
             w.set_dt(dt);
             w.check_time_step()?;
         }
-        Ok(w)
+        Ok(())
     }
 }
 

@@ -222,6 +222,9 @@ pub struct RunOptions {
     pub only: Option<String>,
     pub keep_going: bool,
     pub force: bool,
+    /// Wall time between checkpoints of the stages that take them (`None`:
+    /// only when asked to stop); see [`crate::checkpoint`].
+    pub checkpoint_every: Option<std::time::Duration>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -642,7 +645,8 @@ impl Executor for LocalExecutor {
                     loop {
                         let mut g = shared.lock().unwrap();
                         let k = loop {
-                            if !g.stop {
+                            // a requested stop (SIGTERM, Ctrl-C) starts nothing new
+                            if !g.stop && !crate::checkpoint::stop_requested() {
                                 if let Some(k) = g.ready.pop_first() {
                                     break Some(k);
                                 }
@@ -755,6 +759,7 @@ impl Executor for LocalExecutor {
                                 git_commit: commit.as_deref(),
                                 commit: true,
                                 notice: Some(&|m: &str| obs.notice(m)),
+                                checkpoint_every: Some(opts.checkpoint_every),
                             },
                         );
                         let mut g = shared.lock().unwrap();

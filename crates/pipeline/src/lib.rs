@@ -4,6 +4,7 @@
 
 pub mod archive;
 pub mod cache;
+pub mod checkpoint;
 pub mod error;
 pub mod exec;
 pub mod maintain;

@@ -92,6 +92,7 @@ pub fn rerun_sample(
                 git_commit: None,
                 commit: false,
                 notice: None,
+                checkpoint_every: None,
             },
         )?;
         ran += 1;
@@ -115,7 +116,8 @@ pub struct GcReport {
     pub removed_records: usize,
     pub kept_objects: usize,
     /// Temporary task directories of processes of this host that are no
-    /// longer running (a killed run leaves its task's directory behind).
+    /// longer running (a killed run leaves its task's directory behind),
+    /// except those holding the checkpoint of a task that is still to run.
     pub removed_tmp: usize,
     /// What was (or, in a dry run, would be) removed, in order.
     pub paths: Vec<std::path::PathBuf>,
@@ -125,7 +127,7 @@ pub struct GcReport {
 /// that is no longer running (keys are hex, so the host is what lies between
 /// the first and the last dot). Directories of other hosts are left alone:
 /// from here, nothing says whether their process still runs.
-fn stale_tmp(name: &str) -> bool {
+pub(crate) fn stale_tmp(name: &str) -> bool {
     let (Some(first), Some(last)) = (name.find('.'), name.rfind('.')) else {
         return false;
     };
@@ -146,13 +148,22 @@ fn stale_tmp(name: &str) -> bool {
 pub fn gc(cache: &Cache, plans: &[Plan], dry_run: bool) -> Result<GcReport, PipelineError> {
     let mut keep = BTreeSet::new();
     let mut live_keys = BTreeSet::new();
+    // keys of tasks that would run: their interrupted runs' checkpoints are kept
+    let mut pending = BTreeSet::new();
+    let mut unknown_keys = false;
     for plan in plans {
         for s in status(plan, cache) {
-            if let (State::Fresh, Some(k)) = (&s.state, &s.key) {
-                if let Some(r) = cache.record(k) {
-                    live_keys.insert(k.clone());
-                    keep.extend(r.outputs.into_values());
+            match (&s.state, &s.key) {
+                (State::Fresh, Some(k)) => {
+                    if let Some(r) = cache.record(k) {
+                        live_keys.insert(k.clone());
+                        keep.extend(r.outputs.into_values());
+                    }
                 }
+                (_, Some(k)) => {
+                    pending.insert(k.clone());
+                }
+                (_, None) => unknown_keys = true,
             }
         }
     }
@@ -194,6 +205,14 @@ pub fn gc(cache: &Cache, plans: &[Plan], dry_run: bool) -> Result<GcReport, Pipe
             .flatten()
             .filter(|e| stale_tmp(&e.file_name().to_string_lossy()))
             .map(|e| e.path())
+            .filter(|p| {
+                // a checkpoint of a task that is still to run is work to keep
+                // (also when some task's key cannot be known before its
+                // upstream runs: it may be that task's)
+                let name = p.file_name().unwrap_or_default().to_string_lossy();
+                let key = name.split('.').next().unwrap_or_default();
+                !(crate::checkpoint::has_checkpoint(p) && (unknown_keys || pending.contains(key)))
+            })
             .collect();
         stale.sort();
         for p in stale {

@@ -36,8 +36,13 @@ pub struct RunTask<'a> {
     /// Write the outputs into the store and the record (false: `verify
     /// --rerun`, which only compares hashes).
     pub commit: bool,
-    /// Where to say that a corrupt stored output is being re-made.
+    /// Where to say that a corrupt stored output is being re-made, or that
+    /// a task resumes from a checkpoint.
     pub notice: Option<&'a (dyn Fn(&str) + Sync)>,
+    /// Checkpoints for stages that take them: `Some(interval)` (`None`
+    /// inside: only when asked to stop), or no checkpoints at all (and no
+    /// resuming) when `None`.
+    pub checkpoint_every: Option<Option<std::time::Duration>>,
 }
 
 pub(crate) fn now() -> f64 {
@@ -56,6 +61,47 @@ pub fn tmp_dir(cache: &Cache, key: &str) -> PathBuf {
         .join(format!("{key}.{}.{}", hostname(), std::process::id()))
 }
 
+/// Move the directory a dead process of this host left for `key` with a
+/// checkpoint in it to `tmp` (this process's name for it); returns the old
+/// name. The store's lock keeps two live processes from running one key.
+fn adopt_interrupted(cache: &Cache, key: &str, tmp: &Path) -> Option<String> {
+    let dir = cache.dir.join("tmp");
+    let prefix = format!("{key}.");
+    let dead: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .ok()?
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.starts_with(&prefix) && crate::maintain::stale_tmp(&name)
+        })
+        .map(|e| e.path())
+        .collect();
+    // what dead runs of this key left without a checkpoint is of no use
+    let (mut found, useless): (Vec<PathBuf>, Vec<PathBuf>) = dead
+        .into_iter()
+        .partition(|p| crate::checkpoint::has_checkpoint(p));
+    for p in useless {
+        let _ = std::fs::remove_dir_all(p);
+    }
+    // the newest checkpoint wins; the others are dropped
+    found.sort_by_key(|p| {
+        std::fs::metadata(p.join(crate::checkpoint::DIR_NAME).join("state"))
+            .and_then(|m| m.modified())
+            .ok()
+    });
+    let newest = found.pop()?;
+    for p in found {
+        let _ = std::fs::remove_dir_all(p);
+    }
+    std::fs::rename(&newest, tmp).ok()?;
+    Some(
+        newest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    )
+}
+
 /// Run `task` (whose key parts and inputs are given) and, with `opts.commit`,
 /// ingest its outputs and write its record.
 pub fn run_task(
@@ -72,7 +118,20 @@ pub fn run_task(
         move |source| PipelineError::Io { path, source }
     };
     let _ = std::fs::remove_dir_all(&tmp);
+    let adopted = match opts.checkpoint_every {
+        Some(_) => adopt_interrupted(cache, &key, &tmp),
+        None => None,
+    };
+    if let (Some(from), Some(n)) = (&adopted, opts.notice) {
+        n(&format!(
+            "{}: resuming from the checkpoint of an interrupted run ({from})",
+            task.id
+        ));
+    }
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    let ck = opts.checkpoint_every.map(|every| {
+        crate::checkpoint::TaskCheckpoint::new(&tmp, &task.id, &key, every, opts.notice)
+    });
     let started = now();
     let t0 = Instant::now();
     let ctx = StageContext {
@@ -83,6 +142,7 @@ pub fn run_task(
         out_dir: &tmp,
         threads: opts.threads,
         progress: opts.progress,
+        checkpoint: ck.as_ref(),
     };
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| task.stage.run(&ctx)));
     let wall = t0.elapsed().as_secs_f64();
@@ -101,9 +161,14 @@ pub fn run_task(
         }
     };
     if let Some(e) = failed {
-        let _ = std::fs::remove_dir_all(&tmp);
+        // an interrupted stage's checkpoint is what the next run resumes from
+        if !matches!(e, PipelineError::Stage(StageError::Interrupted(_))) {
+            let _ = std::fs::remove_dir_all(&tmp);
+        }
         return Err(e);
     }
+    // the checkpoint is not an output
+    crate::checkpoint::remove_in(&tmp);
     let outputs = files_under(&tmp, &[""]).map_err(io(&tmp))?;
     if opts.commit {
         for (rel, h) in &outputs {

@@ -19,6 +19,10 @@ pub enum StageError {
     Io(#[from] std::io::Error),
     #[error(transparent)]
     Store(#[from] store::StoreError),
+    /// The stage checkpointed and stopped because the process was asked to
+    /// stop: its temporary directory is kept for the next run to resume.
+    #[error("interrupted after a checkpoint ({0}); the next run resumes from it")]
+    Interrupted(String),
 }
 
 /// One input artifact of a task: the output `name` of upstream task `task`.
@@ -43,6 +47,10 @@ pub struct StageContext<'a> {
     pub threads: usize,
     /// Report progress in [0, 1].
     pub progress: &'a (dyn Fn(f64) + Sync),
+    /// Where and when a long stage checkpoints itself, and the checkpoint to
+    /// resume from ([`crate::checkpoint`]); `None`: it runs from scratch
+    /// without checkpoints (`verify --rerun`).
+    pub checkpoint: Option<&'a crate::checkpoint::TaskCheckpoint<'a>>,
 }
 
 /// Where a stage sits in an experiment's DAG.

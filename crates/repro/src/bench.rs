@@ -90,30 +90,38 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                     Model::Hertz => DrumModel::Hertz,
                 };
                 let t0 = Instant::now();
+                // the prepared Hooke bed as a full world checkpoint
+                // (`World::save_state`: histories, list and pending kick
+                // included), so that a run from the cache and a run that
+                // prepares the bed itself go through the same bytes
                 let cache = std::path::PathBuf::from(format!(
-                    "target/repro-bench/drum-n{}-seed{seed}-settle{settle_steps}-spin{spin_steps}.state",
+                    "target/repro-bench/drum-n{}-seed{seed}-settle{settle_steps}-spin{spin_steps}.world",
                     drum.particles
                 ));
-                let mut w = match (!no_cache).then(|| std::fs::read(&cache).ok()).flatten() {
-                    Some(bytes) => {
-                        let mut w = drum.world(dm);
-                        drum.spin(&mut w, drum.omega);
-                        for p in decode_state(&bytes).context("bench state cache")? {
-                            w.add_particle(p);
+                let cached = (!no_cache)
+                    .then(|| std::fs::read(&cache).ok())
+                    .flatten()
+                    .and_then(|bytes| {
+                        let mut w = drum.world(DrumModel::Hooke);
+                        match w.restore_state(&bytes) {
+                            Ok(()) => Some(w),
+                            Err(e) => {
+                                eprintln!("note: {} is not usable ({e}): preparing the bed again", cache.display());
+                                None
+                            }
                         }
-                        w
-                    }
+                    });
+                let mut w = match cached {
+                    Some(w) => w,
                     None => {
-                        let w = drum.prepared(dm, seed, settle_steps, spin_steps)?;
+                        let w = drum.prepared(DrumModel::Hooke, seed, settle_steps, spin_steps)?;
                         if !no_cache {
-                            std::fs::create_dir_all(cache.parent().unwrap())?;
-                            let tmp = cache.with_extension("tmp");
-                            std::fs::write(&tmp, encode_state(&w.particles()))?;
-                            std::fs::rename(&tmp, &cache)?;
+                            store::write_atomic(&cache, &w.save_state())?;
                         }
                         w
                     }
                 };
+                drum.use_model(&mut w, dm)?;
                 Driver::new().run(&mut w, Some(warm_steps))?;
                 let prep = t0.elapsed().as_secs_f64();
                 let rebuilds0 = w.rebuilds();
@@ -142,43 +150,6 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             })
         }
     }
-}
-
-/// Particle records of the cached bench state: id, x, v, ω, r (little endian).
-/// Tangential histories are not kept; the untimed warm-up steps rebuild them.
-fn encode_state(ps: &[dem::ParticleState]) -> Vec<u8> {
-    let mut b = Vec::with_capacity(ps.len() * 88);
-    for p in ps {
-        b.extend_from_slice(&p.id.to_le_bytes());
-        for c in p
-            .position
-            .iter()
-            .chain(&p.velocity)
-            .chain(&p.omega)
-            .chain(std::iter::once(&p.radius))
-        {
-            b.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    b
-}
-
-fn decode_state(b: &[u8]) -> Result<Vec<dem::ParticleInit<dem::Dim3>>> {
-    anyhow::ensure!(b.len() % 88 == 0, "truncated state file");
-    Ok(b.chunks_exact(88)
-        .map(|c| {
-            let f = |k: usize| f64::from_le_bytes(c[8 + 8 * k..16 + 8 * k].try_into().unwrap());
-            dem::ParticleInit {
-                id: u64::from_le_bytes(c[0..8].try_into().unwrap()),
-                position: nalgebra::Vector3::new(f(0), f(1), f(2)),
-                velocity: nalgebra::Vector3::new(f(3), f(4), f(5)),
-                omega: nalgebra::Vector3::new(f(6), f(7), f(8)),
-                radius: f(9),
-                species: 0,
-                tag: 0,
-            }
-        })
-        .collect())
 }
 
 fn noop(tasks: usize, repeat: usize) -> Result<i32> {

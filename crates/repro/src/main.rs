@@ -54,6 +54,11 @@ enum Cmd {
         /// Print what would run and why, run nothing.
         #[arg(long)]
         dry_run: bool,
+        /// Wall-time seconds between checkpoints of running simulations
+        /// (default 600; 0: only when stopped by SIGTERM or Ctrl-C). A rerun
+        /// resumes interrupted simulations from their checkpoints.
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+        checkpoint_every: Option<std::time::Duration>,
     },
     /// State of every task: fresh, stale, missing or failed, with the reason.
     Status {
@@ -145,6 +150,11 @@ enum Cmd {
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// Wall-time seconds between checkpoints in DIR/.checkpoint (default
+        /// 600; 0: only when stopped by SIGTERM or Ctrl-C). Run again with
+        /// the same scenario and DIR to resume.
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+        checkpoint_every: Option<std::time::Duration>,
     },
     /// Write a run in another tool's format (`vtk`: ParaView).
     Export {
@@ -190,6 +200,41 @@ pub fn check_threads(n: usize) -> std::result::Result<(), String> {
     }
 }
 
+/// SIGTERM (Slurm's notice before a time-out or preemption, `kill`) and
+/// SIGINT (Ctrl-C): running simulations write a checkpoint and stop, no new
+/// task starts, and the next run resumes; a second signal ends the process
+/// at once.
+fn stop_on_signals() {
+    #[cfg(unix)]
+    {
+        extern "C" fn on_signal(sig: libc::c_int) {
+            pipeline::checkpoint::request_stop();
+            let msg = b"\nstopping: simulations write a checkpoint and stop (the next run resumes them); signal again to quit at once\n";
+            // only async-signal-safe calls here
+            unsafe {
+                libc::write(2, msg.as_ptr().cast(), msg.len());
+                libc::signal(sig, libc::SIG_DFL);
+            }
+        }
+        let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        unsafe {
+            libc::signal(libc::SIGTERM, handler);
+            libc::signal(libc::SIGINT, handler);
+        }
+    }
+}
+
+/// `--checkpoint-every`: seconds, finite and ≥ 0.
+fn parse_seconds(s: &str) -> std::result::Result<std::time::Duration, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if !v.is_finite() || v < 0.0 || v > 1e9 {
+        return Err(format!("{s} seconds: give 0 to 1e9"));
+    }
+    Ok(std::time::Duration::from_secs_f64(v))
+}
+
 fn main() {
     // `repro status | head` must end quietly, as any Unix filter does
     #[cfg(unix)]
@@ -197,6 +242,9 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    if matches!(cli.cmd, Cmd::Run { .. } | Cmd::Sim { .. }) {
+        stop_on_signals();
+    }
     let r: Result<i32> = match cli.cmd {
         Cmd::Bench { what } => bench::run(what),
         Cmd::Export {
@@ -216,7 +264,17 @@ fn main() {
             keep_going,
             force,
             dry_run,
-        } => pipe::run(&pipeline, profile, jobs, only, keep_going, force, dry_run),
+            checkpoint_every,
+        } => pipe::run(
+            &pipeline,
+            profile,
+            jobs,
+            only,
+            keep_going,
+            force,
+            dry_run,
+            checkpoint_every,
+        ),
         Cmd::Status {
             pipeline,
             profile,
@@ -267,7 +325,8 @@ fn main() {
             scenario,
             out,
             threads,
-        } => sim::run(&scenario, &out, threads),
+            checkpoint_every,
+        } => sim::run(&scenario, &out, threads, checkpoint_every),
     };
     match r {
         Ok(code) => std::process::exit(code),

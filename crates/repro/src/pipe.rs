@@ -244,13 +244,28 @@ pub fn run(
     keep_going: bool,
     force: bool,
     dry_run: bool,
+    checkpoint_every: Option<std::time::Duration>,
 ) -> Result<i32> {
     if let Some(Err(e)) = jobs.map(crate::check_threads) {
         eprintln!("error: -j/--jobs {e}");
         return Ok(2);
     }
+    // 0 s: checkpoints only on a requested stop
+    let checkpoint_every = match checkpoint_every {
+        None => Some(pipeline::checkpoint::DEFAULT_EVERY),
+        Some(d) if d.is_zero() => None,
+        Some(d) => Some(d),
+    };
     with_plan(file, profile, |l, plan, cache| {
-        run_plan(l, plan, cache, jobs, only, keep_going, force, dry_run)
+        run_plan(
+            l,
+            plan,
+            cache,
+            jobs,
+            only,
+            (keep_going, force, dry_run),
+            checkpoint_every,
+        )
     })
 }
 
@@ -261,9 +276,8 @@ fn run_plan(
     cache: &Cache,
     jobs: Option<usize>,
     only: Option<String>,
-    keep_going: bool,
-    force: bool,
-    dry_run: bool,
+    (keep_going, force, dry_run): (bool, bool, bool),
+    checkpoint_every: Option<std::time::Duration>,
 ) -> Result<i32> {
     let profile = &plan.profile;
     let sel = match pipeline::exec::selection(plan, only.as_deref()) {
@@ -330,6 +344,7 @@ fn run_plan(
         only,
         keep_going,
         force,
+        checkpoint_every,
     };
     let progress = Progress::new(plan.tasks.len());
     eprintln!(
@@ -412,7 +427,7 @@ pub fn status(file: &Path, profile: Option<String>, json: bool) -> Result<i32> {
 fn status_of(plan: &pipeline::Plan, cache: &Cache, json: bool) -> Result<i32> {
     let st = pipeline::status(plan, cache);
     if json {
-        let v: Vec<serde_json::Value> = st.iter().map(|s| serde_json::json!({"id": s.id, "stage": s.stage, "state": s.state.as_str(), "reason": s.reason})).collect();
+        let v: Vec<serde_json::Value> = st.iter().map(|s| serde_json::json!({"id": s.id, "stage": s.stage, "state": s.state.as_str(), "reason": s.reason, "key": s.key})).collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         for s in &st {

@@ -117,6 +117,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         root,
         cached,
         &pipeline::runner::RunTask {
+            checkpoint_every: None,
             threads: 1,
             progress: &|_| {},
             git_commit: commit.as_deref(),

@@ -1,6 +1,7 @@
 //! `repro sim SCENARIO.yaml --out DIR`: one simulation from a scenario file.
 
 use anyhow::{Context, Result};
+use dem::checkpoint::{CheckpointError, Checkpointer, Decoder, Encoder};
 use dem::sink::{Sink, SinkError};
 use dem::{ContactState, ParticleState};
 use scenario::ScenarioError;
@@ -8,8 +9,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use store::{ContactRow, ParticleRow, SimWriter};
 
-/// Adapts the engine's sink to the Parquet writer.
-struct ParquetSink(SimWriter);
+/// Adapts the engine's sink to the Parquet writer; at a checkpoint the
+/// writer closes its parts in `parts` (DIR/.checkpoint).
+struct ParquetSink(SimWriter, PathBuf);
 
 impl Sink for ParquetSink {
     fn frame(&mut self, time: f64, _step: u64, ps: &[ParticleState]) -> Result<(), SinkError> {
@@ -45,6 +47,118 @@ impl Sink for ParquetSink {
         )?;
         Ok(())
     }
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SinkError> {
+        let (f, c) = self.0.checkpoint(&self.1)?;
+        let mut e = Encoder::new();
+        for m in std::iter::once(Some(f)).chain(std::iter::once(c)) {
+            e.bool(m.is_some());
+            let m = m.unwrap_or(store::TableMark { parts: 0, rows: 0 });
+            e.u32(m.parts);
+            e.u64(m.rows);
+        }
+        Ok(e.bytes)
+    }
+}
+
+/// The table marks a [`ParquetSink`] checkpoint holds: (frames, contacts).
+fn sink_marks(b: &[u8]) -> Result<(store::TableMark, Option<store::TableMark>), CheckpointError> {
+    let mut d = Decoder::new(b);
+    let mut mark = || -> Result<Option<store::TableMark>, CheckpointError> {
+        let some = d.bool("a table mark")?;
+        let m = store::TableMark {
+            parts: d.u32("a table mark")?,
+            rows: d.u64("a table mark")?,
+        };
+        Ok(some.then_some(m))
+    };
+    let f = mark()?.ok_or_else(|| CheckpointError::Mismatch("no frames table".into()))?;
+    let c = mark()?;
+    d.finish("the output's marks")?;
+    Ok((f, c))
+}
+
+/// What a `repro sim` checkpoint holds: the run step it was taken after,
+/// the world, and the observers' and the sink's states (see
+/// [`dem::driver::run_with`]).
+struct SimState {
+    step: u64,
+    world: Vec<u8>,
+    states: Vec<Vec<u8>>,
+}
+
+const SIM_MAGIC: &str = "repro-sim";
+
+impl SimState {
+    fn encode(&self) -> Vec<u8> {
+        let mut e = Encoder::new();
+        e.magic(SIM_MAGIC);
+        e.u64(self.step);
+        e.bytes(&self.world);
+        e.u64(self.states.len() as u64);
+        for s in &self.states {
+            e.bytes(s);
+        }
+        e.bytes
+    }
+    fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
+        let mut d = Decoder::new(b);
+        d.magic(SIM_MAGIC)?;
+        let step = d.u64("the step")?;
+        let world = d.bytes("the world")?.to_vec();
+        let n = d.u64("the states")?;
+        let mut states = vec![];
+        for _ in 0..n.min(16) {
+            states.push(d.bytes("a state")?.to_vec());
+        }
+        d.finish("the simulation checkpoint")?;
+        Ok(SimState {
+            step,
+            world,
+            states,
+        })
+    }
+}
+
+/// Writes `repro sim` checkpoints through the pipeline's checkpoint file.
+struct SimCheckpoints<'c, 'a>(&'c pipeline::checkpoint::TaskCheckpoint<'a>);
+
+impl<D: dem::Dim> Checkpointer<D> for SimCheckpoints<'_, '_> {
+    fn due(&mut self, run_step: u64) -> bool {
+        run_step.is_multiple_of(64) && self.0.due()
+    }
+    fn save(
+        &mut self,
+        w: &dem::World<D>,
+        step: u64,
+        states: Vec<Vec<u8>>,
+    ) -> Result<(), SinkError> {
+        let st = SimState {
+            step,
+            world: w.save_state(),
+            states,
+        };
+        self.0.save(&st.encode()).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+    fn stop_now(&self) -> bool {
+        self.0.stop_now()
+    }
+}
+
+/// The identity of a run's checkpoints: the scenario's bytes and the code
+/// that builds and steps its world and writes its tables.
+fn identity(scenario_bytes: &[u8]) -> String {
+    store::hash_bytes(
+        format!(
+            "scenario={}\ndem={}\nscenario-code={}\nstore={}\nlinked={}",
+            store::hash_bytes(scenario_bytes),
+            dem::CODE_FINGERPRINT,
+            scenario::CODE_FINGERPRINT,
+            store::CODE_FINGERPRINT,
+            dem::CODE_LINKED,
+        )
+        .as_bytes(),
+    )
 }
 
 /// The files a run writes into its directory (and `vtk/`).
@@ -103,7 +217,12 @@ pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
 }
 
 /// Exit code 2 for bad input (every problem printed), 1 for a failed run.
-pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
+pub fn run(
+    file: &Path,
+    out: &Path,
+    threads: Option<usize>,
+    checkpoint_every: Option<std::time::Duration>,
+) -> Result<i32> {
     let sc = match scenario::load(file) {
         Ok(s) => s,
         Err(ScenarioError::Invalid(p)) => {
@@ -151,20 +270,97 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
                 return Ok(3);
             }
         };
-        clear_previous_run(out)?;
+        let scenario_bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+        let every = match checkpoint_every {
+            None => Some(pipeline::checkpoint::DEFAULT_EVERY),
+            Some(d) if d.is_zero() => None,
+            Some(d) => Some(d),
+        };
+        let note = |m: &str| eprintln!("note: {m}");
+        let ck = pipeline::checkpoint::TaskCheckpoint::new(out, "sim", &identity(&scenario_bytes), every, Some(&note));
+        let parts = ck.dir().to_path_buf();
+        // a checkpoint in DIR: resume it if it is this scenario's and this code's
+        let resume = match ck.load_strict() {
+            Ok(None) => None,
+            Ok(Some(b)) => match SimState::decode(&b) {
+                Ok(st) => Some(st),
+                Err(e) => {
+                    eprintln!("error: {}: the checkpoint cannot be read ({e}); remove {} to start again", out.display(), parts.display());
+                    return Ok(2);
+                }
+            },
+            Err(why) => {
+                eprintln!(
+                    "error: {} holds a checkpoint of another run ({why}): it is not resumed; remove {} to start this scenario from the beginning, or choose another --out",
+                    out.display(),
+                    parts.display()
+                );
+                return Ok(2);
+            }
+        };
         let meta = vec![
             ("repro.scenario".to_string(), file.display().to_string()),
             ("repro.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ];
-        let writer = SimWriter::create(out, sc.output.contacts_every.is_some(), &meta)?;
-        let mut sink = ParquetSink(writer);
+        let with_contacts = sc.output.contacts_every.is_some();
+        let writer = match &resume {
+            None => {
+                clear_previous_run(out)?;
+                SimWriter::create(out, with_contacts, &meta)?
+            }
+            Some(st) => {
+                let restored = built
+                    .world
+                    .restore_state(&st.world)
+                    .map_err(|e| e.to_string())
+                    .and_then(|()| st.states.last().ok_or_else(|| "no output state".to_string()))
+                    .and_then(|b| sink_marks(b).map_err(|e| e.to_string()))
+                    .and_then(|m| {
+                        if m.1.is_some() != with_contacts {
+                            return Err("its contact output differs".to_string());
+                        }
+                        SimWriter::resume(out, &meta, &parts, m).map_err(|e| e.to_string())
+                    });
+                match restored {
+                    Ok(w) => {
+                        eprintln!(
+                            "resuming {} from its checkpoint in {} after step {}",
+                            file.display(),
+                            parts.display(),
+                            st.step
+                        );
+                        w
+                    }
+                    Err(e) => {
+                        eprintln!("error: {}: the checkpoint does not fit this scenario ({e}); remove {} to start again", out.display(), parts.display());
+                        return Ok(2);
+                    }
+                }
+            }
+        };
+        let mut sink = ParquetSink(writer, parts.clone());
         let bar = crate::progress::bar(&format!("sim {}", file.display()));
         let t0 = Instant::now();
-        let stats = built.world.run(&built.plan, &mut sink, &mut |f| bar.set_fraction(f));
+        let mut cks = SimCheckpoints(&ck);
+        let stats = built.world.run_with(
+            &built.plan,
+            &mut sink,
+            &mut |f| bar.set_fraction(f),
+            Some(&mut cks),
+            resume.as_ref().map(|st| (st.step, &st.states[..st.states.len() - 1])),
+        );
         let wall = t0.elapsed().as_secs_f64();
         bar.finish();
+        if let Err(dem::DemError::Interrupted { step }) = &stats {
+            eprintln!(
+                "stopped after step {step}: checkpoint in {}; run the same command again to resume",
+                parts.display()
+            );
+            return Ok(1);
+        }
         let stats = stats.with_context(|| format!("simulation of {} failed (outputs so far not published)", file.display()))?;
         let (frame_rows, contact_rows) = sink.0.finish()?;
+        let resumed_after = resume.as_ref().map(|st| st.step);
         let n = built.world.len();
         let report = serde_json::json!({
             "scenario": file.display().to_string(),
@@ -179,13 +375,16 @@ pub fn run(file: &Path, out: &Path, threads: Option<usize>) -> Result<i32> {
             "contact_snapshots": stats.contact_snapshots,
             "contact_rows": contact_rows,
             "wall_seconds": wall,
-            "particle_steps_per_second": if wall > 0.0 { n as f64 * stats.steps as f64 / wall } else { 0.0 },
+            "particle_steps_per_second": if wall > 0.0 { n as f64 * (stats.steps - resumed_after.unwrap_or(0)) as f64 / wall } else { 0.0 },
+            "resumed_after_step": resumed_after,
             "threads": rayon::current_num_threads(),
             "state_hash": store::hash_bytes(&built.world.state_bytes()),
             // the geometry, so that `repro export vtk` can draw the walls
             "walls": export::vtk::walls_json(&walls_of(&sc)),
         });
         store::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&report)?.as_bytes())?;
+        // the run is complete: its checkpoint (and the parts it names) goes
+        ck.remove();
         println!("wrote {} ({} frames, {} steps, {:.2} s)", PathBuf::from(out).display(), stats.frames, stats.steps, wall);
         if sc.output.vtk {
             let vtk = out.join("vtk");

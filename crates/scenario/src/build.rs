@@ -2,6 +2,7 @@
 
 use crate::ScenarioError;
 use crate::spec::{DtSpec, Scenario, WallKind};
+use dem::checkpoint::{CheckpointError, Checkpointer};
 use dem::contact::{Material, PairParams, PairTable};
 use dem::driver::{RunPlan, RunStats};
 use dem::sink::Sink;
@@ -61,6 +62,42 @@ impl AnyWorld {
         progress: &mut dyn FnMut(f64),
     ) -> Result<RunStats, dem::DemError> {
         each!(self, w => dem::driver::run(w, plan, sink, progress))
+    }
+    /// [`dem::driver::run_with`]: with checkpoints, or resumed from one.
+    pub fn run_with<C: Checkpointer<Dim2> + Checkpointer<Dim3>>(
+        &mut self,
+        plan: &RunPlan,
+        sink: &mut dyn Sink,
+        progress: &mut dyn FnMut(f64),
+        checkpoints: Option<&mut C>,
+        resume: Option<(u64, &[Vec<u8>])>,
+    ) -> Result<RunStats, dem::DemError> {
+        match self {
+            AnyWorld::D2(w) => dem::driver::run_with(
+                w,
+                plan,
+                sink,
+                progress,
+                checkpoints.map(|c| c as &mut dyn Checkpointer<Dim2>),
+                resume,
+            ),
+            AnyWorld::D3(w) => dem::driver::run_with(
+                w,
+                plan,
+                sink,
+                progress,
+                checkpoints.map(|c| c as &mut dyn Checkpointer<Dim3>),
+                resume,
+            ),
+        }
+    }
+    /// The world's checkpoint bytes ([`World::save_state`]).
+    pub fn save_state(&self) -> Vec<u8> {
+        each!(self, w => w.save_state())
+    }
+    /// Put back [`AnyWorld::save_state`]'s bytes ([`World::restore_state`]).
+    pub fn restore_state(&mut self, b: &[u8]) -> Result<(), CheckpointError> {
+        each!(self, w => w.restore_state(b))
     }
 }
 

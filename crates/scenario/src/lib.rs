@@ -21,6 +21,12 @@
 //! output: {frames_every: 1.0e-7}
 //! ```
 
+/// Fingerprint of this crate's source (comments and layout excluded): part of
+/// the identity of a `repro sim` checkpoint.
+pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
+/// The compiler and the locked registry crates this crate links.
+pub const CODE_LINKED: &str = env!("CODE_LINKED");
+
 mod build;
 mod spec;
 

@@ -201,7 +201,8 @@ impl Builder {
 /// rows, in order, through the same row batching as a table written in one
 /// go, so the published file is byte-for-byte the one an uninterrupted
 /// writer produces (tested): when and how often checkpoints were taken never
-/// shows in the output.
+/// shows in the output. The parts are left in place: the checkpoint's owner
+/// removes its directory once every output is published.
 pub struct TableWriter {
     schema: TableSchema,
     arrow: SchemaRef,
@@ -499,9 +500,9 @@ impl TableWriter {
                 ),
             });
         }
-        for part in &parts {
-            let _ = std::fs::remove_file(part);
-        }
+        // the parts stay until the checkpoint that names them is removed by
+        // its owner (after everything is published): a kill between here and
+        // there resumes from that checkpoint and finishes again, to the same bytes
         Ok(())
     }
 }

@@ -78,8 +78,8 @@ fn checkpoints_at_any_rows_give_the_same_bytes() {
         }
         w.finish().unwrap();
         assert!(std::fs::read(&dest).unwrap() == whole, "cuts {cuts:?}");
-        // the parts are gone once the table is published
-        assert_eq!(std::fs::read_dir(&parts).unwrap().count(), 0, "{cuts:?}");
+        // the parts stay for the checkpoint's owner to remove
+        let _ = std::fs::remove_dir_all(&parts);
     }
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -1,11 +1,13 @@
 //! The kiln's simulate stage: fill, settle and colour the bed, rotate the drum, write frames, per-frame regime indicators and the recorded setup.
 use super::KilnParams;
 use contract::kiln::{frame_stats, setup as setup_table};
+use dem::checkpoint::{CheckpointError, Checkpointer, Decoder, Encoder};
 use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
-use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle};
+use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle_resumable};
 use dem::{
     Cylinder, Dim, Dim2, Dim3, ParticleInit, Plane, SurfaceMotion, Vector, World, WorldConfig,
 };
+use pipeline::checkpoint::TaskCheckpoint;
 use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{ParticleRow, SimWriter};
 
@@ -204,60 +206,268 @@ fn build<D: Dim>(s: &Setup, seed: u64) -> Result<World<D>, StageError> {
     Ok(w)
 }
 
+/// Where a checkpoint of this stage was taken (see [`pipeline::checkpoint`]).
+enum Resume {
+    Fresh,
+    /// During settling, which began at `t0`, after run step `step`.
+    Settle {
+        t0: f64,
+        step: u64,
+        world: Vec<u8>,
+    },
+    /// During the rotation, after run step `step`, with the recorder's state.
+    Rotate {
+        step: u64,
+        world: Vec<u8>,
+        recorder: Vec<u8>,
+    },
+}
+
+const CK_MAGIC: &str = "repro-kiln-simulate";
+
+impl Resume {
+    fn encode(&self) -> Vec<u8> {
+        let mut e = Encoder::new();
+        e.magic(CK_MAGIC);
+        match self {
+            Resume::Fresh => e.u8(0),
+            Resume::Settle { t0, step, world } => {
+                e.u8(1);
+                e.f64(*t0);
+                e.u64(*step);
+                e.bytes(world);
+            }
+            Resume::Rotate {
+                step,
+                world,
+                recorder,
+            } => {
+                e.u8(2);
+                e.u64(*step);
+                e.bytes(world);
+                e.bytes(recorder);
+            }
+        }
+        e.bytes
+    }
+    fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
+        let mut d = Decoder::new(b);
+        d.magic(CK_MAGIC)?;
+        let r = match d.u8("the phase")? {
+            0 => Resume::Fresh,
+            1 => Resume::Settle {
+                t0: d.f64("the settling start")?,
+                step: d.u64("the step")?,
+                world: d.bytes("the world")?.to_vec(),
+            },
+            2 => Resume::Rotate {
+                step: d.u64("the step")?,
+                world: d.bytes("the world")?.to_vec(),
+                recorder: d.bytes("the recorder")?.to_vec(),
+            },
+            k => return Err(CheckpointError::Mismatch(format!("unknown phase {k}"))),
+        };
+        d.finish("the kiln checkpoint")?;
+        Ok(r)
+    }
+}
+
+/// The engine's error as the stage's: a requested stop stays an interruption.
+fn dem_error(e: dem::DemError) -> StageError {
+    match e {
+        dem::DemError::Interrupted { step } => {
+            StageError::Interrupted(format!("after step {step} of its phase"))
+        }
+        e => StageError::Failed(e.to_string()),
+    }
+}
+
+/// Writes the task's checkpoints for one phase of the run.
+struct PhaseCheckpoints<'c, 'a> {
+    ck: &'c TaskCheckpoint<'a>,
+    /// Settling start (settle phase) or `None` (rotation).
+    settle_t0: Option<f64>,
+}
+
+impl<D: Dim> Checkpointer<D> for PhaseCheckpoints<'_, '_> {
+    fn due(&mut self, run_step: u64) -> bool {
+        // the clock is read every 64 steps
+        run_step.is_multiple_of(64) && self.ck.due()
+    }
+    fn save(
+        &mut self,
+        world: &World<D>,
+        step: u64,
+        observers: Vec<Vec<u8>>,
+    ) -> Result<(), dem::sink::SinkError> {
+        let r = match self.settle_t0 {
+            Some(t0) => Resume::Settle {
+                t0,
+                step,
+                world: world.save_state(),
+            },
+            None => Resume::Rotate {
+                step,
+                world: world.save_state(),
+                recorder: observers.into_iter().next().unwrap_or_default(),
+            },
+        };
+        self.ck.save(&r.encode()).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+    fn stop_now(&self) -> bool {
+        self.ck.stop_now()
+    }
+}
+
 fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
+    let resume = match ctx.checkpoint.and_then(|c| c.load()) {
+        None => Resume::Fresh,
+        Some(b) => Resume::decode(&b).unwrap_or_else(|e| {
+            ctx.checkpoint.unwrap().discard(&e.to_string());
+            Resume::Fresh
+        }),
+    };
+    if let Resume::Fresh = resume {
+        return run_from::<D>(ctx, s, Resume::Fresh);
+    }
+    // a checkpoint that does not fit what this stage builds is dropped
+    match run_from::<D>(ctx, s, resume) {
+        Err(StageError::Failed(why)) if why.starts_with(UNUSABLE) => {
+            ctx.checkpoint.unwrap().discard(&why[UNUSABLE.len()..]);
+            run_from::<D>(ctx, s, Resume::Fresh)
+        }
+        r => r,
+    }
+}
+
+/// Prefix of the error by which [`run_from`] says that its checkpoint is unusable.
+const UNUSABLE: &str = "unusable checkpoint: ";
+
+fn run_from<D: Dim>(ctx: &StageContext, s: &Setup, resume: Resume) -> Result<(), StageError> {
+    let unusable = |e: &dyn std::fmt::Display| StageError::Failed(format!("{UNUSABLE}{e}"));
     let p = &s.p;
     let mut w = build::<D>(s, ctx.seed)?;
-    let gr = s.g * s.r_mean;
-    let crit = Settle {
-        ke_per_particle: p.settle_ke * s.m_mean * gr,
-        max_speed: p.settle_speed * gr.sqrt(),
-        check_every: 200,
-        max_time: p.settle_max_time,
-    };
-    let (settle_time, settled) =
-        settle(&mut w, &crit).map_err(|e| StageError::Failed(e.to_string()))?;
-    if !settled {
-        // an unsettled bed is never coloured silently (issue #10, defect 5)
-        let n = w.len().max(1) as f64;
-        return Err(StageError::Failed(format!(
-            "the bed did not settle within settle_max_time = {} s: E_kin/(N m̄ g r̄) = {:.3e} (criterion settle_ke < {:e}), max|v|/√(g r̄) = {:.3e} (criterion settle_speed < {:e}); raise settle_max_time or check the fill",
-            p.settle_max_time,
-            w.kinetic_energy() / n / (s.m_mean * gr),
-            p.settle_ke,
-            w.max_speed() / gr.sqrt(),
-            p.settle_speed
-        )));
+    let mut rotate_from = None;
+    match &resume {
+        Resume::Fresh => {}
+        Resume::Settle { world, step, .. } | Resume::Rotate { world, step, .. } => {
+            w.restore_state(world).map_err(|e| unusable(&e))?;
+            ctx.checkpoint.unwrap().notice(&format!(
+                "resumed at t = {:.6} s (step {step} of its phase)",
+                w.time()
+            ));
+        }
     }
-    // the transverse grid, chosen on the settled bed before colouring (spec A.7)
-    let (grid_cells, m_random) = choose_grid(&w, s, ctx.seed);
-    // colour at n = 0: red (bit 0) if x ≥ 0 (3D, along the axis); black (bit 1)
-    // if y ≥ 0 (left/right seen along the axis; in 2D the plane's first axis)
+    if let Resume::Rotate { step, recorder, .. } = resume {
+        if !ctx.out_dir.join(setup_table::TABLE.file).is_file() {
+            return Err(unusable(&"its setup table is missing"));
+        }
+        rotate_from = Some((step, recorder));
+    } else {
+        let (t0, settle_from) = match resume {
+            Resume::Settle { t0, step, .. } => (t0, Some(step)),
+            _ => (w.time(), None),
+        };
+        let gr = s.g * s.r_mean;
+        let crit = Settle {
+            ke_per_particle: p.settle_ke * s.m_mean * gr,
+            max_speed: p.settle_speed * gr.sqrt(),
+            check_every: 200,
+            max_time: p.settle_max_time,
+        };
+        let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
+            ck,
+            settle_t0: Some(t0),
+        });
+        let (settle_time, settled) = settle_resumable(
+            &mut w,
+            &crit,
+            t0,
+            cks.as_mut().map(|c| c as &mut dyn Checkpointer<D>),
+            settle_from,
+        )
+        .map_err(dem_error)?;
+        if !settled {
+            let n = w.len().max(1) as f64;
+            return Err(StageError::Failed(format!(
+                "the bed did not settle within settle_max_time = {} s: E_kin/(N m̄ g r̄) = {:.3e} (criterion settle_ke < {:e}), max|v|/√(g r̄) = {:.3e} (criterion settle_speed < {:e}); raise settle_max_time or check the fill",
+                p.settle_max_time,
+                w.kinetic_energy() / n / (s.m_mean * gr),
+                p.settle_ke,
+                w.max_speed() / gr.sqrt(),
+                p.settle_speed
+            )));
+        }
+        let (grid_cells, m_random) = choose_grid(&w, s, ctx.seed);
+        let dim = D::D;
+        w.retag(|_, x| {
+            let red = dim == 3 && x[0] >= 0.0;
+            let black = if dim == 3 { x[1] >= 0.0 } else { x[0] >= 0.0 };
+            (red as u32) | ((black as u32) << 1)
+        });
+        let wv = D::angular_about(
+            if D::D == 3 {
+                [1.0, 0.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            },
+            s.omega,
+        );
+        let motion = SurfaceMotion::<D> {
+            center: D::V::zero(),
+            omega: wv,
+            velocity: D::V::zero(),
+        };
+        for k in 0..w.walls().len() {
+            w.wall_mut(k).set_motion(motion);
+        }
+        let steps_per_frame = steps_per_frame(s, &w);
+        let mut st = store::TableWriter::create(
+            &ctx.out_dir.join(setup_table::TABLE.file),
+            setup_table::TABLE.schema(),
+            &[],
+        )?;
+        st.push(&[
+            store::Cell::F64(s.g),
+            store::Cell::F64(s.omega),
+            store::Cell::F64(s.big_r),
+            store::Cell::F64(s.length),
+            store::Cell::U64(w.len() as u64),
+            store::Cell::F64(s.r_mean),
+            store::Cell::F64(s.m_mean),
+            store::Cell::F64(s.kn),
+            store::Cell::F64(w.dt()),
+            store::Cell::U64(steps_per_frame),
+            store::Cell::U64(grid_cells as u64),
+            store::Cell::F64(m_random),
+            store::Cell::F64(settle_time),
+        ])?;
+        st.finish()?;
+    }
+    rotate(ctx, s, w, rotate_from)
+}
+
+/// Steps between frames: `frames_per_rev` frames per drum revolution.
+fn steps_per_frame<D: Dim>(s: &Setup, w: &World<D>) -> u64 {
+    let per_rev = (s.p.frames_per_rev as usize).max(1);
+    let period = 2.0 * std::f64::consts::PI / s.omega;
+    ((period / per_rev as f64) / w.dt()).round().max(1.0) as u64
+}
+
+/// The rotation with its recorder, from its start or from a checkpoint
+/// taken after run step `from.0` (with the recorder's state `from.1`).
+fn rotate<D: Dim>(
+    ctx: &StageContext,
+    s: &Setup,
+    mut w: World<D>,
+    from: Option<(u64, Vec<u8>)>,
+) -> Result<(), StageError> {
+    let p = &s.p;
     let dim = D::D;
-    w.retag(|_, x| {
-        let red = dim == 3 && x[0] >= 0.0;
-        let black = if dim == 3 { x[1] >= 0.0 } else { x[0] >= 0.0 };
-        (red as u32) | ((black as u32) << 1)
-    });
-    let wv = D::angular_about(
-        if D::D == 3 {
-            [1.0, 0.0, 0.0]
-        } else {
-            [0.0, 0.0, 1.0]
-        },
-        s.omega,
-    );
-    let motion = SurfaceMotion::<D> {
-        center: D::V::zero(),
-        omega: wv,
-        velocity: D::V::zero(),
-    };
-    for k in 0..w.walls().len() {
-        w.wall_mut(k).set_motion(motion);
-    }
     let revs = p.revolutions;
     let per_rev = (p.frames_per_rev as usize).max(1);
-    let period = 2.0 * std::f64::consts::PI / s.omega;
-    let steps_per_frame = ((period / per_rev as f64) / w.dt()).round().max(1.0) as u64;
+    let steps_per_frame = steps_per_frame(s, &w);
     let frames = (revs * per_rev as f64).round() as u64;
     let meta = vec![
         ("repro.task".to_string(), ctx.task_id.to_string()),
@@ -267,39 +477,42 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         ("kiln.steps_per_frame".into(), steps_per_frame.to_string()),
         ("kiln.dt".into(), format!("{:?}", w.dt())),
     ];
-    let mut out = SimWriter::create(ctx.out_dir, false, &meta)?;
-    let mut st = store::TableWriter::create(
-        &ctx.out_dir.join(setup_table::TABLE.file),
-        setup_table::TABLE.schema(),
-        &[],
-    )?;
-    st.push(&[
-        store::Cell::F64(s.g),
-        store::Cell::F64(s.omega),
-        store::Cell::F64(s.big_r),
-        store::Cell::F64(s.length),
-        store::Cell::U64(w.len() as u64),
-        store::Cell::F64(s.r_mean),
-        store::Cell::F64(s.m_mean),
-        store::Cell::F64(s.kn),
-        store::Cell::F64(w.dt()),
-        store::Cell::U64(steps_per_frame),
-        store::Cell::U64(grid_cells as u64),
-        store::Cell::F64(m_random),
-        store::Cell::F64(settle_time),
-    ])?;
-    st.finish()?;
-    let mut stats = store::TableWriter::create(
-        &ctx.out_dir.join(frame_stats::TABLE.file),
-        frame_stats::TABLE.schema(),
-        &[],
-    )?;
-    // frame times are n = frame / per_rev revolutions after the start of rotation
+    let stats_file = ctx.out_dir.join(frame_stats::TABLE.file);
+    let parts = ctx.checkpoint.map(|c| c.dir().to_path_buf());
+    let (mut out, mut stats, flight, resume_after) = match &from {
+        None => (
+            SimWriter::create(ctx.out_dir, false, &meta)?,
+            store::TableWriter::create(&stats_file, frame_stats::TABLE.schema(), &[])?,
+            FlightDetector::new(w.len(), w.time()),
+            None,
+        ),
+        Some((step, rec)) => {
+            let unusable = |e: &dyn std::fmt::Display| StageError::Failed(format!("{UNUSABLE}{e}"));
+            let dir = parts.as_deref().expect("a checkpoint has a directory");
+            let st = RecorderState::decode(rec).map_err(|e| unusable(&e))?;
+            if st.flight.last_contact.len() != w.len() {
+                return Err(unusable(&"its recorder does not fit the particles"));
+            }
+            (
+                SimWriter::resume(ctx.out_dir, &meta, dir, (st.frames, None))
+                    .map_err(|e| unusable(&e))?,
+                store::TableWriter::resume(
+                    &stats_file,
+                    frame_stats::TABLE.schema(),
+                    &[],
+                    dir,
+                    st.stats,
+                )
+                .map_err(|e| unusable(&e))?,
+                st.flight,
+                Some(*step),
+            )
+        }
+    };
     let write = |w: &World<D>, out: &mut SimWriter, f: u64| -> Result<(), StageError> {
         out.frame(
             f as f64 / per_rev as f64,
             w.particles().into_iter().map(|q| {
-                // store 2D in the drum's transverse plane: (y, z) = (x₂ᴰ, y₂ᴰ)
                 let (pos, vel, om) = if dim == 2 {
                     (
                         [0.0, q.position[0], q.position[1]],
@@ -323,18 +536,11 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         Ok(())
     };
     w.set_record_contacts(false);
-    // "airborne" = in ballistic flight: no contact for at least the time of a
-    // free fall over one mean diameter, √(2·2r̄/g) (CHOICE); the touched
-    // flags are read 20 times per such interval (every contact in between
-    // counts, spec A.5)
     let t_flight = (4.0 * s.r_mean / s.g).sqrt();
-    // "in a cataract" = no contact for at least a free fall over
-    // `cataract_fall_over_R`·R (CHOICE, default R/2): a flight across the drum,
-    // which surface saltation in a rolling bed (hops of a few r̄) never makes
     let t_cataract = (2.0 * p.cataract_fall_over_R * s.big_r / s.g).sqrt();
     let sample = ((t_flight / 20.0) / w.dt()).round().max(1.0) as u64;
     let mut recorder = KilnRecorder {
-        flight: FlightDetector::new(w.len(), w.time()),
+        flight,
         sample,
         steps_per_frame,
         frames,
@@ -344,24 +550,32 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         write: &write,
         out: &mut out,
         stats: &mut stats,
+        parts: parts.as_deref(),
         progress: ctx.progress,
         error: None,
     };
-    // frame f is written after step f·steps_per_frame (frame 0 before the first step)
-    let ran = dem::driver::Driver::new()
-        .observe(&mut recorder)
-        .run(&mut w, Some(frames * steps_per_frame));
+    let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
+        ck,
+        settle_t0: None,
+    });
+    let ran = {
+        let mut d = dem::driver::Driver::new().observe(&mut recorder);
+        if let Some(c) = cks.as_mut() {
+            d = d.checkpoints(c);
+        }
+        if let Some(k) = resume_after {
+            d = d.resume_after(k);
+        }
+        d.run(&mut w, Some(frames * steps_per_frame))
+    };
     if let Some(e) = recorder.error.take() {
         return Err(e);
     }
-    ran.map_err(|e| StageError::Failed(e.to_string()))?;
+    ran.map_err(dem_error)?;
     out.finish()?;
     stats.finish()?;
     return Ok(());
 
-    /// The kiln's observer: samples the flight detector every `sample` steps
-    /// within each frame and at the end of each frame, then writes the frame
-    /// and its statistics (airborne and cataract fractions).
     struct KilnRecorder<'a, W> {
         flight: FlightDetector,
         sample: u64,
@@ -373,8 +587,9 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         write: &'a W,
         out: &'a mut SimWriter,
         stats: &'a mut store::TableWriter,
+        /// Where the writers close their parts at a checkpoint.
+        parts: Option<&'a std::path::Path>,
         progress: &'a (dyn Fn(f64) + Sync),
-        /// The output error that stopped the run, returned as it is.
         error: Option<StageError>,
     }
 
@@ -414,10 +629,58 @@ fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
             }
             Ok(())
         }
+        fn checkpoint(&mut self) -> Result<Vec<u8>, dem::sink::SinkError> {
+            let dir = self.parts.ok_or("no checkpoint directory")?;
+            let (frames, _) = self.out.checkpoint(dir)?;
+            let stats = self.stats.checkpoint(dir)?;
+            Ok(RecorderState {
+                flight: self.flight.clone(),
+                frames,
+                stats,
+            }
+            .encode())
+        }
     }
 }
 
-/// Random colourings averaged when choosing the grid.
+/// The kiln recorder's state at a checkpoint: the flight detector and where
+/// its two tables stand.
+struct RecorderState {
+    flight: FlightDetector,
+    frames: store::TableMark,
+    stats: store::TableMark,
+}
+
+impl RecorderState {
+    fn encode(&self) -> Vec<u8> {
+        let mut e = Encoder::new();
+        e.f64s(&self.flight.last_contact);
+        for m in [self.frames, self.stats] {
+            e.u32(m.parts);
+            e.u64(m.rows);
+        }
+        e.bytes
+    }
+    fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
+        let mut d = Decoder::new(b);
+        let last_contact = d.f64s("the flight detector")?;
+        let mut mark = || -> Result<store::TableMark, CheckpointError> {
+            Ok(store::TableMark {
+                parts: d.u32("a table mark")?,
+                rows: d.u64("a table mark")?,
+            })
+        };
+        let frames = mark()?;
+        let stats = mark()?;
+        d.finish("the recorder")?;
+        Ok(RecorderState {
+            flight: FlightDetector { last_contact },
+            frames,
+            stats,
+        })
+    }
+}
+
 const GRID_COLOURINGS: usize = 4;
 
 /// The transverse position (drum cross-section) of every particle: (y, z) in
@@ -475,6 +738,7 @@ fn choose_grid<D: Dim>(w: &World<D>, s: &Setup, seed: u64) -> (usize, f64) {
 /// time at which it had touched anything since the previous sample — from the
 /// force pass's touched flags, so a contact that begins and ends between two
 /// samples is never missed.
+#[derive(Clone, Debug)]
 pub(crate) struct FlightDetector {
     last_contact: Vec<f64>,
 }
@@ -605,6 +869,7 @@ mod tests {
             out_dir: &dir,
             threads: 1,
             progress: &|_| {},
+            checkpoint: None,
         };
         let e = super::Simulate.run(&ctx).unwrap_err().to_string();
         assert!(
