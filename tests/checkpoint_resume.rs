@@ -173,6 +173,22 @@ fn sigterm_checkpoints_and_stops_and_the_next_run_resumes() {
         .filter(|e| e.path().join(".checkpoint/state").is_file())
         .collect();
     assert!(!kept.is_empty(), "the stopped task kept no checkpoint");
+    let o = repro().arg("status").current_dir(&d).output().unwrap();
+    let st = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        st.contains("the next run resumes an interrupted run from its checkpoint"),
+        "{st}"
+    );
+    // gc keeps the checkpoint of a task that is still to run
+    let o = repro().arg("gc").current_dir(&d).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for e in &kept {
+        assert!(
+            e.path().join(".checkpoint/state").is_file(),
+            "gc removed {:?}",
+            e.path()
+        );
+    }
     let o = repro().arg("run").current_dir(&d).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");

@@ -136,6 +136,18 @@ fn key_inputs<'a>(
 pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
     let mut outputs: Vec<Option<BTreeMap<String, String>>> = vec![None; plan.tasks.len()];
     let mut out = vec![];
+    // keys with an interrupted run's checkpoint (resumed by the next run)
+    let interrupted: std::collections::BTreeSet<String> = std::fs::read_dir(cache.dir.join("tmp"))
+        .map(|rd| {
+            rd.flatten()
+                .filter(|e| crate::checkpoint::has_checkpoint(&e.path()))
+                .filter_map(|e| {
+                    let n = e.file_name().to_string_lossy().into_owned();
+                    n.split('.').next().map(str::to_string)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
     for (k, t) in plan.tasks.iter().enumerate() {
         let last = cache.last(&t.id);
         let (state, reason, key, parts) = match key_inputs(plan, k, cache, |d| outputs[d].as_ref())
@@ -179,6 +191,12 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
                     )
                 }
             }
+        };
+        let reason = match &key {
+            Some(k) if state != State::Fresh && interrupted.contains(k) => {
+                format!("{reason}; the next run resumes an interrupted run from its checkpoint")
+            }
+            _ => reason,
         };
         out.push(TaskStatus {
             id: t.id.clone(),

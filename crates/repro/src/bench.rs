@@ -53,7 +53,44 @@ pub enum BenchCmd {
         /// that every timed run starts from the same bytes).
         #[arg(long)]
         no_cache: bool,
+        /// Write a full checkpoint (`World::save_state`, to
+        /// target/repro-bench/checkpoint.world) every this many seconds of
+        /// the timed steps (0: at every chance, every 64 steps), and report
+        /// what they cost. The state does not change (same state_hash).
+        #[arg(long, value_name = "SECONDS")]
+        checkpoint_every: Option<f64>,
     },
+}
+
+/// Writes world checkpoints during the timed steps and times them.
+struct BenchCheckpoints {
+    every: f64,
+    last: Instant,
+    path: std::path::PathBuf,
+    count: u64,
+    seconds: f64,
+    bytes: usize,
+}
+
+impl dem::checkpoint::Checkpointer<dem::Dim3> for BenchCheckpoints {
+    fn due(&mut self, run_step: u64) -> bool {
+        run_step.is_multiple_of(64) && self.last.elapsed().as_secs_f64() >= self.every
+    }
+    fn save(
+        &mut self,
+        w: &dem::World<dem::Dim3>,
+        _step: u64,
+        _observers: Vec<Vec<u8>>,
+    ) -> std::result::Result<(), dem::sink::SinkError> {
+        let t = Instant::now();
+        let b = w.save_state();
+        store::write_atomic(&self.path, &b)?;
+        self.seconds += t.elapsed().as_secs_f64();
+        self.count += 1;
+        self.bytes = b.len();
+        self.last = Instant::now();
+        Ok(())
+    }
 }
 
 pub fn run(cmd: BenchCmd) -> Result<i32> {
@@ -69,7 +106,14 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             particles,
             seed,
             no_cache,
+            checkpoint_every,
         } => {
+            if let Some(e) = checkpoint_every
+                && !(e.is_finite() && e >= 0.0)
+            {
+                eprintln!("error: --checkpoint-every {e}: give seconds ≥ 0");
+                return Ok(2);
+            }
             let mut b = rayon::ThreadPoolBuilder::new();
             if let Some(t) = threads {
                 if let Err(e) = crate::check_threads(t) {
@@ -131,8 +175,22 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                 // per step next to a step of 16,000 particles, and the rate
                 // measured with the driver equals the former loop's within the
                 // run-to-run noise, so a second step loop would buy nothing.
+                let mut cks = checkpoint_every.map(|every| BenchCheckpoints {
+                    every,
+                    last: Instant::now(),
+                    path: "target/repro-bench/checkpoint.world".into(),
+                    count: 0,
+                    seconds: 0.0,
+                    bytes: 0,
+                });
                 let t1 = Instant::now();
-                Driver::new().run(&mut w, Some(steps))?;
+                {
+                    let mut d = Driver::new();
+                    if let Some(c) = cks.as_mut() {
+                        d = d.checkpoints(c);
+                    }
+                    d.run(&mut w, Some(steps))?;
+                }
                 let wall = t1.elapsed().as_secs_f64();
                 let rate = (w.len() as f64 * steps as f64) / wall;
                 println!(
@@ -145,6 +203,15 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                     w.list_stats().1
                 );
                 println!("particle_steps_per_s={rate:.0}");
+                if let Some(c) = &cks {
+                    let each = c.seconds / c.count.max(1) as f64;
+                    println!(
+                        "checkpoints={} checkpoint_s_each={each:.4} checkpoint_bytes={} slowdown_at_600s={:.2e}",
+                        c.count,
+                        c.bytes,
+                        each / 600.0
+                    );
+                }
                 println!("state_hash={}", store::hash_bytes(&w.state_bytes()));
                 Ok(0)
             })

@@ -117,7 +117,10 @@ fn a_writer_killed_after_a_checkpoint_resumes_to_the_same_bytes() {
     }
     r.finish().unwrap();
     assert!(std::fs::read(&dest).unwrap() == whole);
-    // a mark whose part is missing is an error, not a shorter table
+    // a mark whose part is missing is an error, not a shorter table (the
+    // parts stay until the checkpoint's owner removes them)
+    assert!(parts.join("k.parquet.part00000").is_file());
+    std::fs::remove_dir_all(&parts).unwrap();
     let e = TableWriter::resume(
         &dest,
         schema(),
