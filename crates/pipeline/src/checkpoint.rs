@@ -31,6 +31,16 @@ use std::time::{Duration, Instant};
 /// drum costs well under a second, see BENCHMARKS.md).
 pub const DEFAULT_EVERY: Duration = Duration::from_secs(600);
 
+/// The interval a command line asks for: none given → [`DEFAULT_EVERY`];
+/// zero → `None` (checkpoints only on a stop request).
+pub fn interval(asked: Option<Duration>) -> Option<Duration> {
+    match asked {
+        None => Some(DEFAULT_EVERY),
+        Some(d) if d.is_zero() => None,
+        d => d,
+    }
+}
+
 /// Name of the checkpoint directory inside a task's temporary directory.
 pub const DIR_NAME: &str = ".checkpoint";
 const STATE_FILE: &str = "state";

@@ -250,12 +250,7 @@ pub fn run(
         eprintln!("error: -j/--jobs {e}");
         return Ok(2);
     }
-    // 0 s: checkpoints only on a requested stop
-    let checkpoint_every = match checkpoint_every {
-        None => Some(pipeline::checkpoint::DEFAULT_EVERY),
-        Some(d) if d.is_zero() => None,
-        Some(d) => Some(d),
-    };
+    let checkpoint_every = pipeline::checkpoint::interval(checkpoint_every);
     with_plan(file, profile, |l, plan, cache| {
         run_plan(
             l,

@@ -271,11 +271,7 @@ pub fn run(
             }
         };
         let scenario_bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
-        let every = match checkpoint_every {
-            None => Some(pipeline::checkpoint::DEFAULT_EVERY),
-            Some(d) if d.is_zero() => None,
-            Some(d) => Some(d),
-        };
+        let every = pipeline::checkpoint::interval(checkpoint_every);
         let note = |m: &str| eprintln!("note: {m}");
         let ck = pipeline::checkpoint::TaskCheckpoint::new(out, "sim", &identity(&scenario_bytes), every, Some(&note));
         let parts = ck.dir().to_path_buf();

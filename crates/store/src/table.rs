@@ -272,27 +272,13 @@ impl TableWriter {
     /// in `dir` (written to a temporary name, fsynced, renamed) and go on in
     /// a new stream. The returned mark is what [`TableWriter::resume`] needs.
     pub fn checkpoint(&mut self, dir: &Path) -> Result<TableMark, StoreError> {
-        self.flush()?;
         let path = self.path();
         std::fs::create_dir_all(dir).map_err(|source| StoreError::Io {
             path: dir.display().to_string(),
             source,
         })?;
-        let w = self.writer.take().expect("open");
-        let file = w.into_inner().map_err(|source| StoreError::Parquet {
-            path: path.clone(),
-            source,
-        })?;
-        file.sync_all().map_err(|source| StoreError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        drop(file);
         let part = Self::part_path(&self.dest, dir, self.parts.len() as u32);
-        std::fs::rename(&self.tmp, &part).map_err(|source| StoreError::Io {
-            path: part.display().to_string(),
-            source,
-        })?;
+        self.close_stream(&part)?;
         self.parts.push(part);
         self.writer = Some(open_stream(&self.tmp, &self.arrow, &path)?);
         Ok(TableMark {
@@ -409,6 +395,13 @@ impl TableWriter {
         if !self.parts.is_empty() {
             self.assemble()?;
         }
+        let dest = self.dest.clone();
+        self.close_stream(&dest)?;
+        Ok(dest)
+    }
+
+    /// Flush, finish the stream's Parquet file, fsync it and rename it to `to`.
+    fn close_stream(&mut self, to: &Path) -> Result<(), StoreError> {
         self.flush()?;
         let path = self.path();
         let w = self.writer.take().expect("open");
@@ -421,8 +414,10 @@ impl TableWriter {
             source,
         })?;
         drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|source| StoreError::Io { path, source })?;
-        Ok(self.dest.clone())
+        std::fs::rename(&self.tmp, to).map_err(|source| StoreError::Io {
+            path: to.display().to_string(),
+            source,
+        })
     }
 }
 
