@@ -654,6 +654,15 @@ fn a_corrupt_stored_object_is_never_read_or_published_and_is_made_anew() {
     // a damaged published table whose results/ copy is gone: not published,
     // its task runs again and publishes the same bytes
     let h = corrupt_output(&d, "walkers/aggregate", "summary.parquet");
+    // `repro status` hashes stored outputs (once per change of the file)
+    let o = repro(&d).arg("status").output().unwrap();
+    let st = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        st.lines().any(|l| l.starts_with("stale")
+            && l.contains("walkers/aggregate")
+            && l.contains(&format!("stored output summary.parquet ({h}) is damaged"))),
+        "{st}"
+    );
     std::fs::remove_file(d.join("results/walkers/summary.parquet")).unwrap();
     let o = repro(&d).arg("run").output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();

@@ -298,11 +298,40 @@ impl Cache {
         store::hash_file(&self.object_path(hash)).is_ok_and(|h| h == hash)
     }
 
+    /// [`Cache::object_intact`], remembered: an object hashed once is not
+    /// hashed again while its size and modification time stay those it had
+    /// then (a stamp in `.repro/verified/<hash>`, as git's index and DVC's
+    /// state database do), so `repro status` checks every output's bytes and
+    /// stays cheap when called again.
+    pub fn object_verified(&self, hash: &str) -> bool {
+        let path = self.object_path(hash);
+        let Ok(meta) = std::fs::metadata(&path) else {
+            return false;
+        };
+        let mtime = meta
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos());
+        let stamp = format!("{} {mtime}", meta.len());
+        let stamp_path = self.dir.join("verified").join(hash);
+        if std::fs::read_to_string(&stamp_path).is_ok_and(|s| s == stamp) {
+            return true;
+        }
+        if !self.object_intact(hash) {
+            return false;
+        }
+        let _ = std::fs::create_dir_all(stamp_path.parent().unwrap());
+        let _ = store::write_atomic(&stamp_path, stamp.as_bytes());
+        true
+    }
+
     /// Drop a corrupt object: the file, and every record that names it as
     /// an output (so its task runs again and makes it anew). Returns the ids
     /// of those tasks.
     pub fn drop_corrupt(&self, hash: &str) -> Vec<String> {
         let _ = std::fs::remove_file(self.object_path(hash));
+        let _ = std::fs::remove_file(self.dir.join("verified").join(hash));
         let mut ids = vec![];
         if let Ok(rd) = std::fs::read_dir(self.dir.join("tasks")) {
             let mut paths: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();

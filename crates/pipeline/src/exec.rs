@@ -163,9 +163,23 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
             Ok((ins, _)) => {
                 let parts = KeyParts::of(t, ins);
                 let key = parts.key();
-                if let Some(rec) = cache.record(&key) {
+                let record = cache.record(&key);
+                // every output's bytes, hashed once per change of the file
+                let damaged = record.as_ref().and_then(|r| {
+                    r.outputs
+                        .iter()
+                        .find(|(_, h)| !cache.object_verified(h))
+                        .map(|(name, h)| {
+                            format!(
+                                "stored output {name} ({h}) is damaged: the next run makes it anew"
+                            )
+                        })
+                });
+                if let (Some(rec), None) = (record, &damaged) {
                     outputs[k] = Some(rec.outputs);
                     (State::Fresh, String::new(), Some(key), Some(parts))
+                } else if let Some(why) = damaged {
+                    (State::Stale, why, Some(key), Some(parts))
                 } else if cache.failed_path(&key).is_file() {
                     let log = std::fs::read_to_string(cache.failed_path(&key)).unwrap_or_default();
                     (

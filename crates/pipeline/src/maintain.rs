@@ -179,6 +179,7 @@ pub fn gc(cache: &Cache, plans: &[Plan], dry_run: bool) -> Result<GcReport, Pipe
         if !keep.contains(&h) {
             if !dry_run {
                 std::fs::remove_file(&p).map_err(io(&p))?;
+                let _ = std::fs::remove_file(cache.dir.join("verified").join(&h));
             }
             rep.removed_objects += 1;
             rep.paths.push(p);
