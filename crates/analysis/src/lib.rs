@@ -1,5 +1,7 @@
 //! `analysis` — pure functions on particle data (no engine, no pipeline):
-//! curve fits through argmin, diffusion coefficients from displacements.
+//! curve fits through argmin, diffusion coefficients from displacements,
+//! kiln mixing measures, and the tensor method for 2D contact stress,
+//! fabric and force anisotropies (`fabric`, shared by the Kruyt and Azéma studies).
 
 /// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
 pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
@@ -8,6 +10,7 @@ pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
 pub mod diffusion;
+pub mod fabric;
 pub mod fit;
 pub mod mixing;
 
