@@ -27,6 +27,20 @@
 //!   stresses (11)–(12) give q_ξ = ½(e₁·σ_ξ·e₁ − e₂·σ_ξ·e₂) in the total
 //!   stress's frame, and Σ_ξ q_ξ / p = q/p exactly.
 //!
+//! The harmonic fits of (6) ([`harmonic_fits_2d`]) are the second method:
+//! contacts binned by orientation θ ∈ [0, π), and per bin the contact
+//! density and the mean ℓ_n, ℓ_t, f_n, f_t fitted with the forms of (6).
+//! Decision: the forms are linear in their Fourier coefficients
+//! (c₀ + A cos 2θ + B sin 2θ, with the bin-average of cos 2θ and sin 2θ over
+//! each bin, so the bin width biases nothing), so each fit is the exact
+//! least-squares solution of a 3×3 (or 2×2) normal system rather than an
+//! iterative minimisation; a = √(A²+B²)/c₀ with its direction, and the
+//! signed value along e₁ for comparison with the tensor method. For the
+//! tangential forms, whose sign convention differs between the papers, the
+//! fits use ⟨f_t⟩(θ) = −⟨f_n⟩ a_ft sin 2(θ−θ_ft) and
+//! ⟨ℓ_t⟩(θ) = −⟨ℓ_n⟩ a_lt sin 2(θ−θ_lt) (Kruyt's sign, with t = n rotated by
+//! +90°), so that a positive a_ft or a_lt means the same in both methods.
+//!
 //! For branch vectors along the normal and of one length, the tensor
 //! method makes (σ₁−σ₂)/(σ₁+σ₂) = ½(a_c + a_fn + a_ft) an identity (tested);
 //! in general q/p ≈ ½(a_c + a_ln + a_lt + a_fn + a_ft) up to cross terms.
@@ -265,5 +279,170 @@ pub fn fabric_2d(contacts: &[Contact2], area: f64, kinds: usize) -> Result<Fabri
         chi_lt: clt,
         chi_fn: cfn,
         chi_ft: cft,
+    })
+}
+
+/// One fitted harmonic: amplitude (≥ 0), its direction, and the signed
+/// amplitude along the stress's major direction e₁ (a cos 2(θ_a − θ_σ)),
+/// comparable with the tensor method's value.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Harmonic {
+    pub a: f64,
+    pub theta: f64,
+    pub along_sigma: f64,
+    /// Root-mean-square residual of the fit, relative to the mean.
+    pub rms: f64,
+}
+
+/// The harmonic fits of (6).
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct HarmonicFits {
+    pub a_c: Harmonic,
+    pub a_ln: Harmonic,
+    pub a_lt: Harmonic,
+    pub a_fn: Harmonic,
+    pub a_ft: Harmonic,
+    /// ⟨ℓ_n⟩ and ⟨f_n⟩ from the fits' constant terms.
+    pub mean_ln: f64,
+    pub mean_fn: f64,
+}
+
+/// Least squares of y ≈ c₀·k + A·C + B·S over bins (k = 1 with a constant
+/// term, 0 without), where C, S are the bin averages of cos 2θ, sin 2θ.
+fn fit_fourier(y: &[f64], c: &[f64], s: &[f64], constant: bool) -> (f64, f64, f64, f64) {
+    let cols: Vec<Vec<f64>> = if constant {
+        vec![vec![1.0; y.len()], c.to_vec(), s.to_vec()]
+    } else {
+        vec![c.to_vec(), s.to_vec()]
+    };
+    let m = cols.len();
+    let mut a = vec![vec![0.0; m + 1]; m];
+    for i in 0..m {
+        for j in 0..m {
+            a[i][j] = cols[i].iter().zip(&cols[j]).map(|(x, z)| x * z).sum();
+        }
+        a[i][m] = cols[i].iter().zip(y).map(|(x, z)| x * z).sum();
+    }
+    // Gauss–Jordan with partial pivoting (3×3 at most)
+    for i in 0..m {
+        let piv = (i..m)
+            .max_by(|&p, &q| a[p][i].abs().total_cmp(&a[q][i].abs()))
+            .unwrap();
+        a.swap(i, piv);
+        let d = a[i][i];
+        if d == 0.0 {
+            return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+        }
+        for j in i..=m {
+            a[i][j] /= d;
+        }
+        for r in 0..m {
+            if r != i {
+                let f = a[r][i];
+                for j in i..=m {
+                    a[r][j] -= f * a[i][j];
+                }
+            }
+        }
+    }
+    let sol: Vec<f64> = a.iter().map(|row| row[m]).collect();
+    let (c0, ca, cb) = if constant {
+        (sol[0], sol[1], sol[2])
+    } else {
+        (0.0, sol[0], sol[1])
+    };
+    let ss: f64 = (0..y.len())
+        .map(|k| (y[k] - c0 - ca * c[k] - cb * s[k]).powi(2))
+        .sum();
+    (c0, ca, cb, (ss / y.len() as f64).sqrt())
+}
+
+/// The harmonic fits of (6) over `bins` orientation bins of [0, π), with
+/// the signed amplitudes taken along the stress direction `theta_sigma`
+/// (from [`fabric_2d`]). Bins without contacts are left out of the fits of
+/// the means.
+pub fn harmonic_fits_2d(
+    contacts: &[Contact2],
+    bins: usize,
+    theta_sigma: f64,
+) -> Result<HarmonicFits, FabricError> {
+    if contacts.is_empty() {
+        return Err(FabricError::NoContacts);
+    }
+    let bins = bins.max(4);
+    let w = std::f64::consts::PI / bins as f64;
+    let mut count = vec![0.0; bins];
+    let mut sums = vec![[0.0; 4]; bins];
+    for (k, c) in contacts.iter().enumerate() {
+        let n = c.normal;
+        if ((n[0] * n[0] + n[1] * n[1]) - 1.0).abs() > 1e-9 {
+            return Err(FabricError::Normal(k));
+        }
+        // θ in [0, π): n and −n are one orientation, and t turns with n,
+        // so ℓ_t and f_t keep their sign
+        let th = n[1].atan2(n[0]).rem_euclid(std::f64::consts::PI);
+        let b = ((th / w) as usize).min(bins - 1);
+        let t = [-n[1], n[0]];
+        let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+        count[b] += 1.0;
+        for (s, v) in sums[b].iter_mut().zip([
+            dot(c.branch, n),
+            dot(c.branch, t),
+            dot(c.force, n),
+            dot(c.force, t),
+        ]) {
+            *s += v;
+        }
+    }
+    let nc = contacts.len() as f64;
+    // bin averages of cos 2θ and sin 2θ
+    let cb: Vec<f64> = (0..bins)
+        .map(|b| ((2.0 * (b + 1) as f64 * w).sin() - (2.0 * b as f64 * w).sin()) / (2.0 * w))
+        .collect();
+    let sb: Vec<f64> = (0..bins)
+        .map(|b| ((2.0 * b as f64 * w).cos() - (2.0 * (b + 1) as f64 * w).cos()) / (2.0 * w))
+        .collect();
+    let (c2s, s2s) = ((2.0 * theta_sigma).cos(), (2.0 * theta_sigma).sin());
+    let harmonic = |c0: f64, ca: f64, cb: f64, rms: f64, tangential: bool| {
+        // normal forms: A cos 2θ + B sin 2θ = c₀ a cos 2(θ − θ_a);
+        // tangential forms: A cos 2θ + B sin 2θ = −c₀ a sin 2(θ − θ_a)
+        let two_theta = if tangential {
+            ca.atan2(-cb)
+        } else {
+            cb.atan2(ca)
+        };
+        // the signed amplitude of the part aligned with the stress frame
+        let along = if tangential {
+            (ca * s2s - cb * c2s) / c0
+        } else {
+            (ca * c2s + cb * s2s) / c0
+        };
+        Harmonic {
+            a: (ca * ca + cb * cb).sqrt() / c0,
+            theta: (0.5 * two_theta).rem_euclid(std::f64::consts::PI),
+            along_sigma: along,
+            rms: rms / c0.abs(),
+        }
+    };
+    // contact density P(θ) = count / (N w)
+    let density: Vec<f64> = count.iter().map(|&n| n / (nc * w)).collect();
+    let (d0, da, db, drms) = fit_fourier(&density, &cb, &sb, true);
+    let a_c = harmonic(d0, da, db, drms, false);
+    let used: Vec<usize> = (0..bins).filter(|&b| count[b] > 0.0).collect();
+    let mean = |q: usize| -> Vec<f64> { used.iter().map(|&b| sums[b][q] / count[b]).collect() };
+    let cu: Vec<f64> = used.iter().map(|&b| cb[b]).collect();
+    let su: Vec<f64> = used.iter().map(|&b| sb[b]).collect();
+    let (l0, la, lb, lrms) = fit_fourier(&mean(0), &cu, &su, true);
+    let (_, ta, tb, trms) = fit_fourier(&mean(1), &cu, &su, false);
+    let (f0, fa, fb, frms) = fit_fourier(&mean(2), &cu, &su, true);
+    let (_, ga, gb, grms) = fit_fourier(&mean(3), &cu, &su, false);
+    Ok(HarmonicFits {
+        a_c,
+        a_ln: harmonic(l0, la, lb, lrms, false),
+        a_lt: harmonic(l0, ta, tb, trms, true),
+        a_fn: harmonic(f0, fa, fb, frms, false),
+        a_ft: harmonic(f0, ga, gb, grms, true),
+        mean_ln: l0,
+        mean_fn: f0,
     })
 }

@@ -233,3 +233,46 @@ fn bad_input_is_an_error() {
         FabricError::NotCompressive(_)
     ));
 }
+
+#[test]
+fn harmonic_fits_agree_with_the_forms_and_with_the_tensor_method() {
+    use analysis::fabric::harmonic_fits_2d;
+    let (a, a_n, a_t, b) = (0.3, 0.2, 0.08, 0.05);
+    for theta0 in [0.0, 0.4, 2.9] {
+        let cs = harmonic_packing(36_000, a, a_n, a_t, b, theta0);
+        let f = fabric_2d(&cs, 1.0, 1).unwrap();
+        let h = harmonic_fits_2d(&cs, 36, f.theta_sigma).unwrap();
+        // the fitted forms are those the contacts were drawn from: density,
+        // normal force and branch exactly harmonic, f_t = −a_t f₀ sin 2(θ−θ₀)
+        // relative to the mean normal force f₀ (bins are equal in count of
+        // contacts only on average, so the tolerance is the binning's)
+        let d = |x: f64, y: f64| {
+            let e = (x - y).rem_euclid(PI);
+            e.min(PI - e)
+        };
+        assert!((h.a_c.a - a).abs() < 2e-3, "{:?}", h.a_c);
+        assert!(d(h.a_c.theta, theta0) < 1e-3, "{:?}", h.a_c);
+        assert!((h.a_fn.a - a_n).abs() < 2e-3, "{:?}", h.a_fn);
+        assert!((h.a_ft.a - a_t).abs() < 2e-3, "{:?}", h.a_ft);
+        assert!(d(h.a_ft.theta, theta0) < 1e-2, "{:?}", h.a_ft);
+        // branches shorter along θ₀: a_ln = b with its direction turned by π/2,
+        // and signed −b along the stress frame
+        assert!((h.a_ln.a - b).abs() < 2e-3, "{:?}", h.a_ln);
+        assert!((h.a_ln.along_sigma + b).abs() < 2e-3, "{:?}", h.a_ln);
+        assert!(h.a_lt.a < 1e-9);
+        // the residuals are the binning's: counts per bin of a quantile set,
+        // and bin means that weight f_n by the density within the bin
+        assert!(h.a_c.rms < 1e-3 && h.a_fn.rms < 1e-4, "{h:?}");
+        // both methods agree to first order (the tensor method's values
+        // carry the cross terms a·a_n/2)
+        for (fit, tensor) in [
+            (h.a_c.along_sigma, f.total.a_c),
+            (h.a_fn.along_sigma, f.total.a_fn),
+            (h.a_ft.along_sigma, f.total.a_ft),
+            (h.a_ln.along_sigma, f.total.a_ln),
+        ] {
+            assert!((fit - tensor).abs() < 0.02, "fit {fit} tensor {tensor}");
+        }
+        assert!(h.a_ft.along_sigma > 0.0);
+    }
+}
