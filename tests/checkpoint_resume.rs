@@ -93,7 +93,7 @@ fn kiln_smoke_killed_at_many_moments_resumes_to_identical_results() {
     // kill -9 after delays from a seeded sequence, growing so that a run
     // finishes in the end; checkpoints every 10 ms of wall time
     let mut s = 0x2545_f491_4f6c_dd1du64;
-    let (mut kills, mut resumed) = (0, 0);
+    let (mut kills, mut resumed, mut status_seen) = (0, 0, false);
     for attempt in 0..40 {
         s ^= s << 13;
         s ^= s >> 7;
@@ -109,6 +109,22 @@ fn kiln_smoke_killed_at_many_moments_resumes_to_identical_results() {
         let (status, err) = stderr_of(c);
         resumed += err.matches("resumed at t =").count();
         assert!(!err.contains("refused"), "{err}");
+        // after a kill that left a checkpoint, status says it will be resumed
+        let left = std::fs::read_dir(d.join(".repro/tmp"))
+            .map(|rd| {
+                rd.flatten()
+                    .any(|e| e.path().join(".checkpoint/state").is_file())
+            })
+            .unwrap_or(false);
+        if !finished && left && !status_seen {
+            let o = repro().arg("status").current_dir(&d).output().unwrap();
+            let st = String::from_utf8_lossy(&o.stdout);
+            assert!(
+                st.contains("the next run resumes an interrupted run from its checkpoint"),
+                "{st}"
+            );
+            status_seen = true;
+        }
         if finished {
             assert!(status.success(), "{err}");
             break;
@@ -176,7 +192,8 @@ fn sigterm_checkpoints_and_stops_and_the_next_run_resumes() {
     let o = repro().arg("status").current_dir(&d).output().unwrap();
     let st = String::from_utf8_lossy(&o.stdout);
     assert!(
-        st.contains("the next run resumes an interrupted run from its checkpoint"),
+        st.lines()
+            .any(|l| l.contains("/simulate") && l.contains("the next run resumes")),
         "{st}"
     );
     // gc keeps the checkpoint of a task that is still to run

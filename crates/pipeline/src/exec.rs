@@ -207,7 +207,12 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
             }
         };
         let reason = match &key {
-            Some(k) if state != State::Fresh && interrupted.contains(k) => {
+            // (an interrupted run's failure already says so)
+            Some(k)
+                if state != State::Fresh
+                    && interrupted.contains(k)
+                    && !reason.contains("resumes") =>
+            {
                 format!("{reason}; the next run resumes an interrupted run from its checkpoint")
             }
             _ => reason,
