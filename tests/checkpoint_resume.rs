@@ -5,6 +5,8 @@
 //! task starts over; `repro sim` resumes a killed run to identical bytes and
 //! refuses the checkpoint of another scenario.
 
+mod support;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -22,21 +24,7 @@ fn repro() -> Command {
 }
 
 fn kiln_workspace(name: &str) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let d = std::env::temp_dir().join(format!("repro-ckpt-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(d.join("experiments")).unwrap();
-    std::fs::copy(
-        root.join("experiments/kiln.yaml"),
-        d.join("experiments/kiln.yaml"),
-    )
-    .unwrap();
-    std::fs::write(
-        d.join("pipeline.yaml"),
-        "experiments: [experiments/kiln.yaml]\ndefault_profile: smoke\n",
-    )
-    .unwrap();
-    d
+    support::kiln_smoke_workspace(&format!("ckpt-{name}"))
 }
 
 /// Every task's outputs (task id → output name → hash) and every published

@@ -12,19 +12,7 @@ use std::process::Command;
 #[test]
 fn kiln_smoke_profile_runs_and_mixes() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let d = std::env::temp_dir().join(format!("repro-kiln-smoke-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(d.join("experiments")).unwrap();
-    std::fs::copy(
-        root.join("experiments/kiln.yaml"),
-        d.join("experiments/kiln.yaml"),
-    )
-    .unwrap();
-    std::fs::write(
-        d.join("pipeline.yaml"),
-        "experiments: [experiments/kiln.yaml]\ndefault_profile: smoke\n",
-    )
-    .unwrap();
+    let d = support::kiln_smoke_workspace("kiln-smoke");
     let o = Command::new(env!("CARGO_BIN_EXE_repro"))
         .arg("run")
         .current_dir(&d)
