@@ -220,8 +220,9 @@ impl<'a> Decoder<'a> {
 /// fired; taking one changes nothing in the world, so *when* they are taken
 /// (the wall clock decides) never shows in the results.
 pub trait Checkpointer<D: Dim> {
-    /// Asked after every step's observers: take a checkpoint now? (An
-    /// implementation reads a clock or a stop request; it may ask rarely.)
+    /// Asked after the observers of every run step that is a multiple of
+    /// [`crate::driver::CHECKPOINT_POLL`]: take a checkpoint now? (An
+    /// implementation reads a clock or a stop request.)
     fn due(&mut self, run_step: u64) -> bool;
     /// Store one: the world, the step of the run it was taken after, and the
     /// state of each observer (in the driver's order, from

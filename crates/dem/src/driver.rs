@@ -37,6 +37,10 @@ use crate::math::Dim;
 use crate::sink::{Sink, SinkError};
 use crate::world::World;
 
+/// The driver asks its [`Checkpointer`] whether a checkpoint is due only at
+/// run steps that are multiples of this (a due check may read a clock).
+pub const CHECKPOINT_POLL: u64 = 64;
+
 /// When an observer fires, in steps counted from the start of the run.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub struct Schedule {
@@ -287,6 +291,7 @@ impl<'a, D: Dim> Driver<'a, D> {
                 break false;
             }
             if let Some(ck) = self.checkpoints.as_deref_mut()
+                && s.is_multiple_of(CHECKPOINT_POLL)
                 && ck.due(s)
             {
                 let mut states = Vec::with_capacity(self.observers.len() + 1);

@@ -253,8 +253,9 @@ fn a_run_resumed_from_any_checkpoint_ends_like_the_uninterrupted_one() {
         sum: 0.0,
         samples: 0,
     };
+    // always due: one at each of the driver's polls (every 64 run steps)
     let mut ck = KeepAll {
-        every: 37,
+        every: 1,
         ..Default::default()
     };
     Driver::new()
@@ -263,7 +264,8 @@ fn a_run_resumed_from_any_checkpoint_ends_like_the_uninterrupted_one() {
         .run(&mut w, Some(steps))
         .unwrap();
     let end = w.save_state();
-    assert_eq!(ck.saved.len(), 9, "checkpoints after steps 0, 37, …, 296");
+    let steps_saved: Vec<u64> = ck.saved.iter().map(|c| c.0).collect();
+    assert_eq!(steps_saved, [0, 64, 128, 192, 256]);
     // taking checkpoints changed nothing: a run without them ends the same
     let mut plain = drum::<Dim3>(1200);
     let mut plain_obs = EnergySum {

@@ -73,8 +73,8 @@ struct BenchCheckpoints {
 }
 
 impl dem::checkpoint::Checkpointer<dem::Dim3> for BenchCheckpoints {
-    fn due(&mut self, run_step: u64) -> bool {
-        run_step.is_multiple_of(64) && self.last.elapsed().as_secs_f64() >= self.every
+    fn due(&mut self, _run_step: u64) -> bool {
+        self.last.elapsed().as_secs_f64() >= self.every
     }
     fn save(
         &mut self,

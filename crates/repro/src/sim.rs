@@ -123,8 +123,8 @@ impl SimState {
 struct SimCheckpoints<'c, 'a>(&'c pipeline::checkpoint::TaskCheckpoint<'a>);
 
 impl<D: dem::Dim> Checkpointer<D> for SimCheckpoints<'_, '_> {
-    fn due(&mut self, run_step: u64) -> bool {
-        run_step.is_multiple_of(64) && self.0.due()
+    fn due(&mut self, _run_step: u64) -> bool {
+        self.0.due()
     }
     fn save(
         &mut self,

@@ -290,9 +290,8 @@ struct PhaseCheckpoints<'c, 'a> {
 }
 
 impl<D: Dim> Checkpointer<D> for PhaseCheckpoints<'_, '_> {
-    fn due(&mut self, run_step: u64) -> bool {
-        // the clock is read every 64 steps
-        run_step.is_multiple_of(64) && self.ck.due()
+    fn due(&mut self, _run_step: u64) -> bool {
+        self.ck.due()
     }
     fn save(
         &mut self,
