@@ -1,7 +1,9 @@
 //! `analysis` — pure functions on particle data (no engine, no pipeline):
 //! curve fits through argmin, diffusion coefficients from displacements,
-//! kiln mixing measures, and the tensor method for 2D contact stress,
-//! fabric and force anisotropies (`fabric`, shared by the Kruyt and Azéma studies).
+//! kiln mixing measures, the tensor method for 2D contact stress,
+//! fabric and force anisotropies (`fabric`, shared by the Kruyt and Azéma
+//! studies), and the summary of biaxial tests with the Horne and Bishop
+//! friction correlations (`biaxial`).
 
 /// Fingerprint of this crate's source (comments and layout excluded), for cache keys.
 pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
@@ -9,6 +11,7 @@ pub const CODE_FINGERPRINT: &str = env!("CODE_FINGERPRINT");
 /// (`rustc 1.95.0 (…);nalgebra 0.34.2;…`), for cache keys.
 pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
+pub mod biaxial;
 pub mod diffusion;
 pub mod fabric;
 pub mod fit;

@@ -203,6 +203,12 @@ pub struct ContactOutput<D: Dim> {
     pub ft: D::V,
     pub fn_mag: f64,
     pub sliding: bool,
+    /// Frictional work of this step while sliding, μF_n |Δs_slip| with the
+    /// slip |Δs_slip| = (|F_s| − μF_n)/k_t cut from the trial spring (J).
+    pub friction: f64,
+    /// Energy the dashpots took in this step, −(F_n − k_n δ) v_n Δt
+    /// (+ γ_t |v_t|² Δt while sticking) (J).
+    pub damping: f64,
 }
 
 /// The contact kernel shared by particle–particle and particle–wall contacts.
@@ -237,17 +243,25 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
     let fs = s * (-kt);
     let fs2 = fs.norm2();
     let cap = p.mu * fnm.abs();
-    let (ft, sliding) = if fs2 > cap * cap {
+    let normal_damping = -(fnm - kn * c.delta) * vn * dt;
+    let (ft, sliding, friction, damping) = if fs2 > cap * cap {
         let fsm = fs2.sqrt();
         let ft = fs * (cap / fsm);
-        s = if kt > 0.0 {
-            ft * (-1.0 / kt)
+        // work of the capped force over the slip |Δs| = (|F_s| − μF_n)/k_t
+        let (spring, shed) = if kt > 0.0 {
+            (ft * (-1.0 / kt), cap * (fsm - cap) / kt)
         } else {
-            D::V::zero()
+            (D::V::zero(), 0.0)
         };
-        (ft, true)
+        s = spring;
+        (ft, true, shed, normal_damping)
     } else {
-        (fs - vt * gt, false)
+        (
+            fs - vt * gt,
+            false,
+            0.0,
+            normal_damping + gt * vt.norm2() * dt,
+        )
     };
     *xi = s;
     ContactOutput {
@@ -255,6 +269,8 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
         ft,
         fn_mag: fnm,
         sliding,
+        friction,
+        damping,
     }
 }
 

@@ -17,6 +17,7 @@ pub const CODE_LINKED: &str = env!("CODE_LINKED");
 
 pub mod checkpoint;
 pub mod contact;
+pub mod domain;
 pub mod driver;
 pub mod error;
 pub mod math;
@@ -30,6 +31,7 @@ pub mod wall;
 pub mod world;
 
 pub use contact::{ContactOptions, LawKind, Material, PairParams, PairTable, TangentialDamping};
+pub use domain::{CellControl, Domain, EnergyLedger, PeriodicCell};
 pub use error::DemError;
 pub use math::{Dim, Dim2, Dim3, Vector};
 pub use wall::{Cylinder, Plane, SurfaceMotion, Wall};

@@ -27,6 +27,9 @@ pub struct CellGrid {
     pub items: Vec<u32>,
     /// Cell of every particle.
     pub cell_of: Vec<u32>,
+    /// Periodic along every axis (a periodic cell's grid): neighbour cells
+    /// wrap around, and an axis of fewer than three cells visits each once.
+    pub periodic: bool,
 }
 
 impl CellGrid {
@@ -60,6 +63,43 @@ impl CellGrid {
             }
             cell *= 1.5;
         }
+        Self::bin::<D>(x, lo, [cell; 3], dims, false)
+    }
+
+    /// The grid of a periodic cell `[0, L₁) × …` whose positions are wrapped
+    /// into it: as many cells per axis as fit with edge ≥ `min_cell` (at
+    /// least one), at most a few cells per particle.
+    pub fn build_periodic<D: Dim>(x: &[D::V], lengths: [f64; 3], min_cell: f64) -> CellGrid {
+        let n = x.len();
+        let mut cell = min_cell.max(1e-300);
+        let mut dims = [1usize; 3];
+        loop {
+            let mut total = 1usize;
+            for k in 0..D::D {
+                dims[k] = ((lengths[k] / cell).floor() as usize).max(1);
+                total = total.saturating_mul(dims[k]);
+            }
+            if total <= 4 * n + 64 {
+                break;
+            }
+            cell *= 1.5;
+        }
+        let mut edge = [1.0; 3];
+        for k in 0..D::D {
+            edge[k] = lengths[k] / dims[k] as f64;
+        }
+        Self::bin::<D>(x, [0.0; 3], edge, dims, true)
+    }
+
+    /// Counting sort of `x` into the grid of `dims` cells of edges `edge` from `lo`.
+    fn bin<D: Dim>(
+        x: &[D::V],
+        lo: [f64; 3],
+        edge: [f64; 3],
+        dims: [usize; 3],
+        periodic: bool,
+    ) -> CellGrid {
+        let n = x.len();
         let ncell: usize = dims.iter().product();
         let cell_of: Vec<u32> = x
             .par_iter()
@@ -68,7 +108,7 @@ impl CellGrid {
                 let c = p.to3();
                 let mut idx = 0usize;
                 for k in (0..D::D).rev() {
-                    let ck = (((c[k] - lo[k]) / cell) as usize).min(dims[k] - 1);
+                    let ck = (((c[k] - lo[k]) / edge[k]) as usize).min(dims[k] - 1);
                     idx = idx * dims[k] + ck;
                 }
                 idx as u32
@@ -90,11 +130,12 @@ impl CellGrid {
         }
         CellGrid {
             origin: lo,
-            cell,
+            cell: edge[0],
             dims,
             cell_start: count,
             items,
             cell_of,
+            periodic,
         }
     }
 
@@ -107,6 +148,31 @@ impl CellGrid {
         for k in 0..dim {
             coord[k] = rest % self.dims[k];
             rest /= self.dims[k];
+        }
+        if self.periodic {
+            // the neighbouring cells of each axis, wrapped, each once
+            let mut axes = [[0usize; 3]; 3];
+            let mut count = [1usize; 3];
+            for k in 0..dim {
+                let d = self.dims[k];
+                if d >= 3 {
+                    axes[k] = [(coord[k] + d - 1) % d, coord[k], (coord[k] + 1) % d];
+                    count[k] = 3;
+                } else {
+                    for (o, a) in axes[k].iter_mut().enumerate().take(d) {
+                        *a = o;
+                    }
+                    count[k] = d;
+                }
+            }
+            for &z in &axes[2][..count[2]] {
+                for &y in &axes[1][..count[1]] {
+                    for &xx in &axes[0][..count[0]] {
+                        f((z * self.dims[1] + y) * self.dims[0] + xx);
+                    }
+                }
+            }
+            return;
         }
         let range = |k: usize| {
             if k < dim {
@@ -149,6 +215,18 @@ impl VerletList {
 
     /// Build from positions and radii with cutoff `r_i + r_j + skin`.
     pub fn build<D: Dim>(x: &[D::V], r: &[f64], skin: f64, grid: &CellGrid) -> VerletList {
+        Self::build_with::<D>(x, r, skin, grid, |d| d)
+    }
+
+    /// As [`VerletList::build`], measuring separations `x_i − x_j` through
+    /// `image` (a periodic cell's minimum image).
+    pub fn build_with<D: Dim>(
+        x: &[D::V],
+        r: &[f64],
+        skin: f64,
+        grid: &CellGrid,
+        image: impl Fn(D::V) -> D::V + Sync,
+    ) -> VerletList {
         let n = x.len();
         let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -170,7 +248,7 @@ impl VerletList {
                                 continue;
                             }
                             let cut = ri + r[j];
-                            if (xi - x[j]).norm2() < cut * cut {
+                            if image(xi - x[j]).norm2() < cut * cut {
                                 js.push(j as u32);
                             }
                         }

@@ -299,6 +299,61 @@ pub fn jittered_lattice(
         .collect()
 }
 
+/// A gas for a periodic cell: `count` radii drawn from `dist`, placed on the
+/// sites of a square (cubic) lattice in random order, each jittered inside
+/// its site. The cell is a square (cube) sized so that the particles fill
+/// the fraction `fraction` of it, or larger when the lattice needs more room
+/// (sites at least 2 r_max + 10 % apart). Returns the cell's side lengths and
+/// the (centre, radius) pairs, all inside `[0, L)`.
+pub fn periodic_gas(
+    dist: &SizeDistribution,
+    count: usize,
+    dim: usize,
+    fraction: f64,
+    rng: &mut Rng,
+) -> ([f64; 3], Vec<([f64; 3], f64)>) {
+    let radii: Vec<f64> = (0..count).map(|_| dist.sample(rng, dim)).collect();
+    let volume: f64 = radii
+        .iter()
+        .map(|&r| {
+            if dim == 2 {
+                std::f64::consts::PI * r * r
+            } else {
+                4.0 / 3.0 * std::f64::consts::PI * r * r * r
+            }
+        })
+        .sum();
+    let per_axis = (count as f64).powf(1.0 / dim as f64).ceil().max(1.0) as usize;
+    let side_for_fraction = (volume / fraction.clamp(1e-6, 1.0)).powf(1.0 / dim as f64);
+    let rmax = radii.iter().cloned().fold(0.0, f64::max);
+    let side = side_for_fraction.max(per_axis as f64 * 2.2 * rmax);
+    let spacing = side / per_axis as f64;
+    let sites = per_axis.pow(dim as u32);
+    // a random choice of `count` sites (Fisher–Yates on the site indices)
+    let mut order: Vec<usize> = (0..sites).collect();
+    for k in (1..sites).rev() {
+        let j = (rng.next_u64() % (k as u64 + 1)) as usize;
+        order.swap(k, j);
+    }
+    let mut out = Vec::with_capacity(count);
+    for (&site, &r) in order.iter().zip(&radii) {
+        let mut p = [0.0; 3];
+        let mut rest = site;
+        for c in p.iter_mut().take(dim) {
+            let i = rest % per_axis;
+            rest /= per_axis;
+            let room = 0.5 * spacing - r;
+            *c = spacing * (i as f64 + 0.5) + rng.range(-0.9 * room, 0.9 * room);
+        }
+        out.push((p, r));
+    }
+    let mut lengths = [0.0; 3];
+    for l in lengths.iter_mut().take(dim) {
+        *l = side;
+    }
+    (lengths, out)
+}
+
 /// Settling criterion: stop when E_kin < `ke_per_particle` · N and every
 /// speed < `max_speed`, checked every `check_every` steps, for at most `max_time`.
 #[derive(Copy, Clone, Debug, PartialEq)]

@@ -29,10 +29,12 @@
 //! - `observe`: what leaves the engine (particles, contacts, energies, state bytes).
 
 use crate::contact::{ContactOptions, Material, PairTable};
+use crate::domain::Domain;
 use crate::math::{Dim, Vector};
 use crate::neighbor::VerletList;
 use crate::wall::Wall;
 
+mod cell;
 mod limits;
 mod neighbors;
 mod observe;
@@ -42,6 +44,7 @@ mod state;
 mod step;
 mod walls;
 
+pub(crate) use cell::{CellState, PairEnergy};
 pub use observe::{ContactState, ParticleState};
 pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
@@ -98,6 +101,8 @@ pub struct WorldConfig<D: Dim> {
     /// Stop with an error when an overlap exceeds this fraction of the smaller radius.
     pub max_overlap_fraction: f64,
     pub mass_model: MassModel,
+    /// Open space or a periodic cell ([`crate::domain`]).
+    pub domain: Domain,
 }
 
 impl<D: Dim> Default for WorldConfig<D> {
@@ -110,6 +115,7 @@ impl<D: Dim> Default for WorldConfig<D> {
             resort_every: 1,
             max_overlap_fraction: 0.4,
             mass_model: MassModel::Sphere,
+            domain: Domain::Open,
         }
     }
 }
@@ -161,6 +167,11 @@ pub struct World<D: Dim> {
     pub(crate) wall_cand: Vec<Vec<u32>>,
     pub(crate) nl: VerletList,
     pub(crate) walls: Vec<Box<dyn Wall<D>>>,
+    /// The periodic cell, its controller and energy ledger (`None`: open space).
+    pub(crate) cell: Option<CellState>,
+    /// Per Verlet-list pair, its share of the ledger at the last evaluation
+    /// (periodic worlds only; summed in pair order).
+    pub(crate) pair_energy: Vec<PairEnergy<D>>,
     pub(crate) wall_species: Vec<u32>,
     pub table: PairTable,
     pub materials: Vec<Material>,

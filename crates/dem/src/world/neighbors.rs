@@ -1,7 +1,7 @@
 //! Neighbour-list rebuild and the spatial (Morton) re-sort of the particles,
 //! with the tangential histories carried across both.
 
-use super::{BlockPlan, World};
+use super::{BlockPlan, PairEnergy, World};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CHUNK, CellGrid, VerletList};
 use rayon::prelude::*;
@@ -17,6 +17,43 @@ impl<D: Dim> World<D> {
 
     pub(super) fn r_max(&self) -> f64 {
         self.r.iter().cloned().fold(0.0, f64::max)
+    }
+
+    /// x_i − x_j as the contacts see it: the minimum image in a periodic cell.
+    #[inline]
+    pub(super) fn image(&self, d: D::V) -> D::V {
+        match &self.cell {
+            Some(c) => c.image::<D>(d),
+            None => d,
+        }
+    }
+
+    /// The positions, wrapped into the periodic cell.
+    pub(super) fn wrapped_positions(&self) -> Vec<D::V> {
+        match &self.cell {
+            Some(c) => self
+                .x
+                .iter()
+                .map(|p| D::V::from_fn(|k| crate::domain::wrap_component(p.get(k), c.lengths[k])))
+                .collect(),
+            None => self.x.clone(),
+        }
+    }
+
+    /// The cell grid of positions `x` (wrapped, in a periodic world).
+    pub(super) fn grid_of(&self, x: &[D::V], cell: f64) -> CellGrid {
+        match &self.cell {
+            Some(c) => CellGrid::build_periodic::<D>(x, c.lengths, cell),
+            None => CellGrid::build::<D>(x, cell),
+        }
+    }
+
+    /// The Verlet list of positions `x` binned in `grid`.
+    pub(super) fn list_of(&self, x: &[D::V], skin: f64, grid: &CellGrid) -> VerletList {
+        match &self.cell {
+            Some(c) => VerletList::build_with::<D>(x, &self.r, skin, grid, |d| c.image::<D>(d)),
+            None => VerletList::build::<D>(x, &self.r, skin, grid),
+        }
     }
 
     /// Reorder every per-particle array: new index k takes old index `sel[k]`
@@ -55,7 +92,11 @@ impl<D: Dim> World<D> {
     pub(super) fn rebuild(&mut self) {
         self.skin = self.effective_skin();
         let cell = 2.0 * self.r_max() + self.skin;
-        let mut grid = CellGrid::build::<D>(&self.x, cell);
+        self.wrap_into_cell();
+        if let Some(c) = self.cell.as_mut() {
+            c.cutoff = cell;
+        }
+        let mut grid = self.grid_of(&self.x, cell);
         let resort = self.cfg.resort_every > 0 && self.rebuilds % self.cfg.resort_every as u64 == 0;
         let n = self.len();
         // old index of each new index
@@ -91,12 +132,12 @@ impl<D: Dim> World<D> {
             self.permute(&order);
             let old_of: Vec<u32> = order.iter().map(|&k| k as u32).collect();
             // re-bin in the new order (cheap; keeps the grid consistent)
-            grid = CellGrid::build::<D>(&self.x, cell);
+            grid = self.grid_of(&self.x, cell);
             old_of
         } else {
             (0..n as u32).collect()
         };
-        let nl = VerletList::build::<D>(&self.x, &self.r, self.skin, &grid);
+        let nl = self.list_of(&self.x, self.skin, &grid);
         let old_nl = std::mem::take(&mut self.nl);
         let old_hist = std::mem::take(&mut self.hist);
         let old_flags = std::mem::take(&mut self.pflags);
@@ -132,6 +173,9 @@ impl<D: Dim> World<D> {
                 });
         }
         self.rec_force = vec![D::V::zero(); hist.len()];
+        if self.cell.is_some() {
+            self.pair_energy = vec![PairEnergy::default(); hist.len()];
+        }
         self.rec_valid = false;
         self.plan = BlockPlan::default();
         self.hist = hist;

@@ -130,13 +130,20 @@ impl<D: Dim> World<D> {
         o
     }
 
-    /// All particles, ordered by id.
+    /// All particles, ordered by id (in a periodic cell, positions wrapped into it).
     pub fn particles(&self) -> Vec<ParticleState> {
+        let lengths = self.cell.as_ref().map(|c| c.lengths);
         self.by_id()
             .into_iter()
             .map(|k| ParticleState {
                 id: self.id[k],
-                position: self.x[k].to3(),
+                position: match lengths {
+                    None => self.x[k].to3(),
+                    Some(l) => {
+                        D::V::from_fn(|q| crate::domain::wrap_component(self.x[k].get(q), l[q]))
+                            .to3()
+                    }
+                },
                 velocity: self.vel(k).to3(),
                 omega: self.spin(k).to3(),
                 radius: self.r[k],
@@ -167,7 +174,7 @@ impl<D: Dim> World<D> {
                 } else {
                     (j, i, -1.0)
                 };
-                let d = self.x[a] - self.x[b];
+                let d = self.image(self.x[a] - self.x[b]);
                 let dist = d.norm();
                 let n = d * (1.0 / dist);
                 let delta = self.r[a] + self.r[b] - dist;
@@ -181,7 +188,7 @@ impl<D: Dim> World<D> {
                     wall: None,
                     point: point.to3(),
                     normal: n.to3(),
-                    branch: (self.x[b] - self.x[a]).to3(),
+                    branch: (-d).to3(),
                     overlap: delta,
                     fn_mag: fnm,
                     ft: ft.to3(),
@@ -250,7 +257,7 @@ impl<D: Dim> World<D> {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
             {
                 let j = self.nl.j[k] as usize;
-                let delta = self.r[i] + self.r[j] - (self.x[i] - self.x[j]).norm();
+                let delta = self.r[i] + self.r[j] - self.image(self.x[i] - self.x[j]).norm();
                 if delta <= 0.0 {
                     continue;
                 }

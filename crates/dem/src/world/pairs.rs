@@ -8,7 +8,7 @@
 //! `bitwise_identical_for_1_2_4_threads`, equal `repro bench drum` state
 //! hashes for 1 and 2 threads).
 
-use super::World;
+use super::{PairEnergy, World};
 use crate::contact::{ContactInput, contact_force};
 use crate::math::{Dim, Vector};
 use crate::neighbor::VerletList;
@@ -25,6 +25,20 @@ pub(crate) struct PairForce<D: Dim> {
     pub tq_i: D::A,
     pub tq_j: D::A,
     pub touching: bool,
+}
+
+/// A touching pair's kernel result.
+pub(crate) struct Hit<D: Dim> {
+    /// Force on i.
+    pub force: D::V,
+    /// n × F_t.
+    pub nxft: D::A,
+    /// Lever arms.
+    pub ai: f64,
+    pub aj: f64,
+    /// Its share of a periodic world's ledger (unused, and optimised away,
+    /// in open worlds).
+    pub energy: PairEnergy<D>,
 }
 
 /// How the pair pass is split into blocks of consecutive particles, with the
@@ -89,17 +103,18 @@ impl BlockPlan {
 }
 
 impl<D: Dim> World<D> {
-    /// The pair kernel for pair (i, j) with its spring `hist` and `flags`.
-    /// Returns the force on i, n × F_t and the two lever arms, or `None` when apart.
+    /// The pair kernel for pair (i, j) with its spring `hist` and `flags`;
+    /// `None` when apart. `PERIODIC`: the separation is the minimum image and
+    /// the relative velocity includes the cell's affine part G·ℓ.
     #[inline(always)]
-    fn pair_kernel<const HERTZ: bool>(
+    fn pair_kernel<const HERTZ: bool, const PERIODIC: bool>(
         &self,
         i: usize,
         j: usize,
         hist: &mut D::V,
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
-    ) -> Option<(D::V, D::A, f64, f64)> {
+    ) -> Option<Hit<D>> {
         // SAFETY: i and j come from the Verlet list, which only holds indices
         // below len(); every per-particle array has len() entries.
         debug_assert!(i < self.len() && j < self.len());
@@ -111,7 +126,10 @@ impl<D: Dim> World<D> {
                 *self.r.get_unchecked(j),
             )
         };
-        let d = xi - xj;
+        let mut d = xi - xj;
+        if PERIODIC && let Some(c) = &self.cell {
+            d = c.image::<D>(d);
+        }
         let rs = ri + rj;
         let d2 = d.norm2();
         if d2 >= rs * rs {
@@ -143,7 +161,10 @@ impl<D: Dim> World<D> {
                 *self.species.get_unchecked(j) as usize,
             )
         };
-        let vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
+        let mut vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
+        if PERIODIC && let Some(c) = &self.cell {
+            vc += c.affine::<D>(d);
+        }
         let p = self.table.get(si, sj);
         let input = ContactInput::<D> {
             n: nrm,
@@ -155,7 +176,17 @@ impl<D: Dim> World<D> {
         let out =
             contact_force::<D, HERTZ>(p, self.cfg.contact.limit_force, self.cfg.dt, &input, hist);
         *flags = 1 | ((out.sliding as u8) << 1);
-        Some((out.force, D::cross_vv(nrm, out.ft), ai, aj))
+        Some(Hit {
+            force: out.force,
+            nxft: D::cross_vv(nrm, out.ft),
+            ai,
+            aj,
+            energy: PairEnergy {
+                friction: out.friction,
+                damping: out.damping,
+                virial: D::V::from_fn(|k| d.get(k) * out.force.get(k)),
+            },
+        })
     }
 
     /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose force
@@ -164,7 +195,7 @@ impl<D: Dim> World<D> {
     /// back from `remote` (this block's pass-A results, in pair order).
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
-    fn rows_local<const HERTZ: bool>(
+    fn rows_local<const HERTZ: bool, const PERIODIC: bool>(
         &self,
         i0: usize,
         i1: usize,
@@ -173,6 +204,7 @@ impl<D: Dim> World<D> {
         flags: &mut [u8],
         remote: &[PairForce<D>],
         rec: Option<&mut [D::V]>,
+        energy: &mut [PairEnergy<D>],
         fb: &mut [D::V],
         tb: &mut [D::A],
         tch: &mut [u8],
@@ -210,7 +242,13 @@ impl<D: Dim> World<D> {
                         }
                         continue;
                     }
-                    if let Some((force, c, ai, aj)) = self.pair_kernel::<HERTZ>(
+                    if let Some(Hit {
+                        force,
+                        nxft: c,
+                        ai,
+                        aj,
+                        energy: e,
+                    }) = self.pair_kernel::<HERTZ, PERIODIC>(
                         i,
                         j,
                         hist.get_unchecked_mut(o),
@@ -219,6 +257,9 @@ impl<D: Dim> World<D> {
                     ) {
                         if let Some(r) = rec.as_deref_mut() {
                             r[o] = force;
+                        }
+                        if PERIODIC {
+                            energy[o] = e;
                         }
                         fo += force;
                         to += c * (-ai);
@@ -252,7 +293,7 @@ impl<D: Dim> World<D> {
     ///
     /// Every pass mutates only its own block's slices, so no locks, atomics or
     /// shared mutable state are needed. One thread means one block.
-    pub(super) fn pair_forces<const HERTZ: bool>(
+    pub(super) fn pair_forces<const HERTZ: bool, const PERIODIC: bool>(
         &mut self,
     ) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
         let n = self.len();
@@ -276,6 +317,16 @@ impl<D: Dim> World<D> {
         let mut f = std::mem::take(&mut self.f);
         let mut t = std::mem::take(&mut self.t);
         let mut touched = std::mem::take(&mut self.touched);
+        let mut energy = std::mem::take(&mut self.pair_energy);
+        if PERIODIC {
+            energy.fill(PairEnergy::default());
+        }
+        // open worlds keep no ledger: an empty slice per block
+        let energy_bounds: Vec<usize> = if PERIODIC {
+            self.plan.kb.clone()
+        } else {
+            vec![0; self.plan.kb.len()]
+        };
         let mut wall_slots = std::mem::take(&mut self.wall_slots);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let this = &*self;
@@ -298,8 +349,9 @@ impl<D: Dim> World<D> {
                 .into_par_iter()
                 .zip(split_blocks(&mut flags, kb))
                 .zip(split_blocks(&mut remote_force, &plan.remote_start))
+                .zip(split_blocks(&mut energy, &energy_bounds))
                 .enumerate()
-                .map(|(b, ((hb, flb), rf))| {
+                .map(|(b, (((hb, flb), rf), eb))| {
                     let mut bad = None;
                     for (slot, &(i, k)) in rf
                         .iter_mut()
@@ -307,19 +359,24 @@ impl<D: Dim> World<D> {
                     {
                         let o = k as usize - kb[b];
                         let j = this.nl.j[k as usize] as usize;
-                        *slot = match this.pair_kernel::<HERTZ>(
+                        *slot = match this.pair_kernel::<HERTZ, PERIODIC>(
                             i as usize,
                             j,
                             &mut hb[o],
                             &mut flb[o],
                             &mut bad,
                         ) {
-                            Some((force, c, ai, aj)) => PairForce {
-                                force,
-                                tq_i: c * (-ai),
-                                tq_j: c * (-aj),
-                                touching: true,
-                            },
+                            Some(h) => {
+                                if PERIODIC {
+                                    eb[o] = h.energy;
+                                }
+                                PairForce {
+                                    force: h.force,
+                                    tq_i: h.nxft * (-h.ai),
+                                    tq_j: h.nxft * (-h.aj),
+                                    touching: true,
+                                }
+                            }
                             None => PairForce::default(),
                         };
                     }
@@ -345,6 +402,7 @@ impl<D: Dim> World<D> {
             .into_par_iter()
             .zip(split_blocks(&mut flags, kb))
             .zip(recs)
+            .zip(split_blocks(&mut energy, &energy_bounds))
             .zip(
                 f.par_chunks_mut(block)
                     .zip(t.par_chunks_mut(block))
@@ -356,28 +414,33 @@ impl<D: Dim> World<D> {
                     .zip(split_blocks(&mut wall_touch, &wb)),
             )
             .enumerate()
-            .map(|(b, ((((hb, flb), rec), ((fb, tb), tch)), (wsb, wtb)))| {
-                let mut bad = None;
-                let mut badw = None;
-                let (i0, i1) = (b * block, ((b + 1) * block).min(n));
-                fb.iter_mut().for_each(|v| *v = D::V::zero());
-                tb.iter_mut().for_each(|v| *v = D::A::zero());
-                for &(po, ri) in &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
-                {
-                    let pf = &rf_r[ri as usize];
-                    if pf.touching {
-                        fb[po as usize] -= pf.force;
-                        tb[po as usize] += pf.tq_j;
-                        tch[po as usize] = 1;
+            .map(
+                |(b, (((((hb, flb), rec), eb), ((fb, tb), tch)), (wsb, wtb)))| {
+                    let mut bad = None;
+                    let mut badw = None;
+                    let (i0, i1) = (b * block, ((b + 1) * block).min(n));
+                    fb.iter_mut().for_each(|v| *v = D::V::zero());
+                    tb.iter_mut().for_each(|v| *v = D::A::zero());
+                    for &(po, ri) in
+                        &plan.incoming[plan.incoming_start[b]..plan.incoming_start[b + 1]]
+                    {
+                        let pf = &rf_r[ri as usize];
+                        if pf.touching {
+                            fb[po as usize] -= pf.force;
+                            tb[po as usize] += pf.tq_j;
+                            tch[po as usize] = 1;
+                        }
                     }
-                }
-                let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
-                this.rows_local::<HERTZ>(i0, i1, kb[b], hb, flb, rem, rec, fb, tb, tch, &mut bad);
-                if nw > 0 {
-                    this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, wtb, &mut badw);
-                }
-                (bad, badw)
-            })
+                    let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
+                    this.rows_local::<HERTZ, PERIODIC>(
+                        i0, i1, kb[b], hb, flb, rem, rec, eb, fb, tb, tch, &mut bad,
+                    );
+                    if nw > 0 {
+                        this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, wtb, &mut badw);
+                    }
+                    (bad, badw)
+                },
+            )
             .reduce(|| (None, None), |a, b| (a.0.or(b.0), a.1.or(b.1)));
         if record {
             // block-crossing pairs: their forces are in remote_force
@@ -387,6 +450,7 @@ impl<D: Dim> World<D> {
         }
         self.hist = hist;
         self.pflags = flags;
+        self.pair_energy = energy;
         self.remote_force = remote_force;
         self.rec_force = rec_force;
         self.rec_valid = record;

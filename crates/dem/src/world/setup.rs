@@ -3,7 +3,7 @@
 use super::{BlockPlan, ParticleInit, WallSlot, World, WorldConfig};
 use crate::contact::{Material, PairTable};
 use crate::math::{Dim, Vector};
-use crate::neighbor::{CHUNK, CellGrid, VerletList};
+use crate::neighbor::{CHUNK, VerletList};
 use crate::wall::Wall;
 use rayon::prelude::*;
 
@@ -11,7 +11,7 @@ impl<D: Dim> World<D> {
     /// An empty world. `materials[s]` is the material of species `s`; the pair
     /// table must cover every species used by particles and walls.
     pub fn new(cfg: WorldConfig<D>, table: PairTable, materials: Vec<Material>) -> Self {
-        World {
+        let mut w = World {
             id: vec![],
             x: vec![],
             v: vec![],
@@ -38,6 +38,8 @@ impl<D: Dim> World<D> {
             wall_cand: vec![],
             nl: VerletList::default(),
             walls: vec![],
+            cell: None,
+            pair_energy: vec![],
             wall_species: vec![],
             table,
             materials,
@@ -47,7 +49,9 @@ impl<D: Dim> World<D> {
             step: 0,
             rebuilds: 0,
             need_rebuild: true,
-        }
+        };
+        w.cell = w.cell_from_config();
+        w
     }
 
     pub fn len(&self) -> usize {
@@ -190,13 +194,14 @@ impl<D: Dim> World<D> {
 
     /// Pairs of explicit particles that overlap (ids), for input validation.
     pub fn overlapping_pairs(&self) -> Vec<(u64, u64, f64)> {
-        let grid = CellGrid::build::<D>(&self.x, 2.0 * self.r_max());
-        let nl = VerletList::build::<D>(&self.x, &self.r, 0.0, &grid);
+        let x = self.wrapped_positions();
+        let grid = self.grid_of(&x, 2.0 * self.r_max());
+        let nl = self.list_of(&x, 0.0, &grid);
         let mut out = vec![];
         for i in 0..self.len() {
             for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                 let j = nl.j[k] as usize;
-                let d = (self.x[i] - self.x[j]).norm();
+                let d = self.image(x[i] - x[j]).norm();
                 let delta = self.r[i] + self.r[j] - d;
                 if delta > 0.0 {
                     let (a, b) = (self.id[i].min(self.id[j]), self.id[i].max(self.id[j]));

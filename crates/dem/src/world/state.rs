@@ -2,8 +2,9 @@
 //! [`crate::checkpoint`]): saved without touching anything (the pending half
 //! kick stays pending), restored into a world built from the same setup.
 
-use super::{BlockPlan, WallSlot, World};
+use super::{BlockPlan, CellState, PairEnergy, WallSlot, World};
 use crate::checkpoint::{CheckpointError, Decoder, Encoder};
+use crate::domain::{CellControl, EnergyLedger};
 use crate::math::{Dim, Vector};
 use crate::neighbor::VerletList;
 
@@ -62,6 +63,10 @@ impl<D: Dim> World<D> {
         for w in &self.walls {
             e.str(w.kind());
             w.save_state(&mut e);
+        }
+        e.bool(self.cell.is_some());
+        if let Some(c) = &self.cell {
+            save_cell(&mut e, c);
         }
         e.bytes
     }
@@ -210,8 +215,29 @@ impl<D: Dim> World<D> {
                 }
                 wall.restore_state(&mut d)?;
             }
-            d.finish("the world")
+            Ok(())
         })();
+        let restored = restored.and_then(|()| {
+            let periodic = d.bool("the domain")?;
+            if periodic != self.cell.is_some() {
+                return Err(mismatch(format!(
+                    "it holds {} world, this run {}",
+                    if periodic { "a periodic" } else { "an open" },
+                    if self.cell.is_some() {
+                        "a periodic one"
+                    } else {
+                        "an open one"
+                    }
+                )));
+            }
+            let cell = if periodic {
+                Some(restore_cell(&mut d)?)
+            } else {
+                None
+            };
+            d.finish("the world")?;
+            Ok(cell)
+        });
         if restored.is_err() {
             let mut back = Decoder::new(&before.bytes);
             for w in walls.iter_mut() {
@@ -220,7 +246,7 @@ impl<D: Dim> World<D> {
             }
         }
         self.walls = walls;
-        restored?;
+        let cell = restored?;
         self.cfg.dt = dt;
         self.cfg.gravity = gravity;
         self.skin = skin;
@@ -253,6 +279,124 @@ impl<D: Dim> World<D> {
         self.wall_slots = wall_slots;
         self.wall_touch = wall_touch;
         self.wall_cand = wall_cand;
+        self.pair_energy = if cell.is_some() {
+            vec![PairEnergy::default(); pairs]
+        } else {
+            vec![]
+        };
+        self.cell = cell;
         Ok(())
     }
+}
+
+fn save_cell(e: &mut Encoder, c: &CellState) {
+    for v in [c.lengths, c.ref_lengths, c.grad, c.ledger.virial] {
+        for x in v {
+            e.f64(x);
+        }
+    }
+    save_control(e, &c.control);
+    e.f64(c.integral);
+    e.f64(c.cutoff);
+    e.f64(c.ledger.work);
+    e.f64(c.ledger.friction);
+    e.f64(c.ledger.damping);
+    e.bool(c.have_virial);
+}
+
+fn restore_cell(d: &mut Decoder) -> Result<CellState, CheckpointError> {
+    let three = |d: &mut Decoder| -> Result<[f64; 3], CheckpointError> {
+        Ok([d.f64("the cell")?, d.f64("the cell")?, d.f64("the cell")?])
+    };
+    let lengths = three(d)?;
+    let ref_lengths = three(d)?;
+    let grad = three(d)?;
+    let virial = three(d)?;
+    let control = restore_control(d)?;
+    let mut c = CellState::new(lengths, control);
+    c.ref_lengths = ref_lengths;
+    c.grad = grad;
+    c.integral = d.f64("the cell")?;
+    c.cutoff = d.f64("the cell")?;
+    c.ledger = EnergyLedger {
+        work: d.f64("the ledger")?,
+        friction: d.f64("the ledger")?,
+        damping: d.f64("the ledger")?,
+        virial,
+    };
+    c.have_virial = d.bool("the ledger")?;
+    Ok(c)
+}
+
+fn save_control(e: &mut Encoder, c: &CellControl) {
+    match *c {
+        CellControl::Rate(r) => {
+            e.u8(0);
+            r.iter().for_each(|&x| e.f64(x));
+        }
+        CellControl::Isotropic { p0, max_rate, gain } => {
+            e.u8(1);
+            [p0, max_rate, gain].iter().for_each(|&x| e.f64(x));
+        }
+        CellControl::ConstantMean {
+            axis,
+            rate,
+            p0,
+            kp,
+            ki,
+        } => {
+            e.u8(2);
+            e.u64(axis as u64);
+            [rate, p0, kp, ki].iter().for_each(|&x| e.f64(x));
+        }
+        CellControl::ConstantLateral {
+            axis,
+            rate,
+            sigma,
+            kp,
+            ki,
+        } => {
+            e.u8(3);
+            e.u64(axis as u64);
+            [rate, sigma, kp, ki].iter().for_each(|&x| e.f64(x));
+        }
+    }
+}
+
+fn restore_control(d: &mut Decoder) -> Result<CellControl, CheckpointError> {
+    let w = "the cell control";
+    Ok(match d.u8(w)? {
+        0 => CellControl::Rate([d.f64(w)?, d.f64(w)?, d.f64(w)?]),
+        1 => CellControl::Isotropic {
+            p0: d.f64(w)?,
+            max_rate: d.f64(w)?,
+            gain: d.f64(w)?,
+        },
+        k @ (2 | 3) => {
+            let axis = d.u64(w)? as usize;
+            let (rate, target, kp, ki) = (d.f64(w)?, d.f64(w)?, d.f64(w)?, d.f64(w)?);
+            if k == 2 {
+                CellControl::ConstantMean {
+                    axis,
+                    rate,
+                    p0: target,
+                    kp,
+                    ki,
+                }
+            } else {
+                CellControl::ConstantLateral {
+                    axis,
+                    rate,
+                    sigma: target,
+                    kp,
+                    ki,
+                }
+            }
+        }
+        k => {
+            return Err(CheckpointError::Mismatch(format!(
+                "unknown cell control {k}"
+            )));
+        }
+    })
 }

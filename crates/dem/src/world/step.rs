@@ -13,9 +13,13 @@ impl<D: Dim> World<D> {
     /// (called by [`World::step`]; call it before reading contacts at t = 0).
     pub fn prepare(&mut self) -> Result<(), DemError> {
         if self.need_rebuild {
+            self.check_cell()?;
+            if let Some(c) = &self.cell {
+                c.control.validate(D::D)?;
+            }
             self.flush_kick();
             self.rebuild();
-            self.compute_forces()?;
+            self.compute_forces(false)?;
         }
         Ok(())
     }
@@ -28,7 +32,23 @@ impl<D: Dim> World<D> {
         let dt = self.cfg.dt;
         let half = 0.5 * dt;
         let g = self.cfg.gravity;
-        let skin_half2 = 0.25 * self.skin * self.skin;
+        let mut skin_half2 = 0.25 * self.skin * self.skin;
+        // periodic cell: deform it (affine drift below), and the list stays
+        // valid while 2 max|u| + e·cutoff < skin (see `crate::domain`)
+        let mut affine: Option<([f64; 3], D::V)> = None;
+        if let Some(c) = self.cell.as_mut() {
+            let mut stretch = 0.0f64;
+            let mut scale = [1.0; 3];
+            for k in 0..D::D {
+                c.lengths[k] *= 1.0 + c.grad[k] * dt;
+                scale[k] = c.lengths[k] / c.ref_lengths[k];
+                stretch = stretch.max((scale[k] - 1.0).abs());
+            }
+            c.update_inverse();
+            let room = 0.5 * (self.skin - stretch * c.cutoff);
+            skin_half2 = if room > 0.0 { room * room } else { -1.0 };
+            affine = Some((c.grad, D::V::from_fn(|k| scale[k])));
+        }
         // 1. (the previous step's pending second half kick, then) half kick + drift
         let pending = self.kick_pending;
         self.kick_pending = false;
@@ -51,8 +71,17 @@ impl<D: Dim> World<D> {
                     }
                     vc[o] += (f[k] * inv_m[k] + g) * half;
                     wc[o] += t[k] * (inv_i[k] * half);
-                    xc[o] += vc[o] * dt;
-                    let d2 = (xc[o] - x_ref[k]).norm2();
+                    let d2 = match affine {
+                        None => {
+                            xc[o] += vc[o] * dt;
+                            (xc[o] - x_ref[k]).norm2()
+                        }
+                        Some((grad, scale)) => {
+                            let a = D::V::from_fn(|q| grad[q] * xc[o].get(q));
+                            xc[o] += (vc[o] + a) * dt;
+                            (xc[o] - D::V::from_fn(|q| x_ref[k].get(q) * scale.get(q))).norm2()
+                        }
+                    };
                     if !d2.is_finite() {
                         bad.get_or_insert(k);
                     } else if d2 > worst {
@@ -68,9 +97,12 @@ impl<D: Dim> World<D> {
             return Err(self.blow_up(k, "position or velocity is not finite".into()));
         }
         if moved > skin_half2 {
+            if self.cell.is_some() {
+                self.check_cell()?;
+            }
             self.rebuild();
         }
-        self.compute_forces()?;
+        self.compute_forces(true)?;
         // 4. second half kick: deferred to the next drift pass (see `kick_pending`)
         self.kick_pending = true;
         Ok(())
@@ -86,16 +118,24 @@ impl<D: Dim> World<D> {
         }
     }
 
-    /// Pair kernel plus gather and walls: fills `f` and `t`.
-    pub(super) fn compute_forces(&mut self) -> Result<(), DemError> {
-        match self.cfg.contact.law {
-            LawKind::Linear => self.compute_forces_law::<false>(),
-            LawKind::HertzMindlin => self.compute_forces_law::<true>(),
+    /// Pair kernel plus gather and walls: fills `f` and `t`; in a periodic
+    /// world also the ledger (with the step's work when `stepped`) and the
+    /// next step's cell deformation.
+    pub(super) fn compute_forces(&mut self, stepped: bool) -> Result<(), DemError> {
+        let periodic = self.cell.is_some();
+        match (self.cfg.contact.law, periodic) {
+            (LawKind::Linear, false) => self.compute_forces_law::<false, false>()?,
+            (LawKind::HertzMindlin, false) => self.compute_forces_law::<true, false>()?,
+            (LawKind::Linear, true) => self.compute_forces_law::<false, true>()?,
+            (LawKind::HertzMindlin, true) => self.compute_forces_law::<true, true>()?,
         }
+        self.settle_ledger(stepped)
     }
 
-    fn compute_forces_law<const HERTZ: bool>(&mut self) -> Result<(), DemError> {
-        let (pair_bad, wall_bad) = self.pair_forces::<HERTZ>();
+    fn compute_forces_law<const HERTZ: bool, const PERIODIC: bool>(
+        &mut self,
+    ) -> Result<(), DemError> {
+        let (pair_bad, wall_bad) = self.pair_forces::<HERTZ, PERIODIC>();
         if let Some((i, frac)) = pair_bad {
             return Err(self.blow_up(
                 i,
