@@ -129,17 +129,20 @@ pub fn chromium_available() -> bool {
 /// A fresh workspace in the temp directory (`repro-<name>-<pid>`) holding
 /// the kiln experiment and a pipeline whose default profile is `smoke`.
 pub fn kiln_smoke_workspace(name: &str) -> PathBuf {
+    smoke_workspace(name, "kiln")
+}
+
+/// A temporary workspace whose pipeline runs `experiments/<experiment>.yaml`
+/// of this repository on its smoke profile.
+pub fn smoke_workspace(name: &str, experiment: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("repro-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(d.join("experiments")).unwrap();
-    std::fs::copy(
-        root().join("experiments/kiln.yaml"),
-        d.join("experiments/kiln.yaml"),
-    )
-    .unwrap();
+    let file = format!("experiments/{experiment}.yaml");
+    std::fs::copy(root().join(&file), d.join(&file)).unwrap();
     std::fs::write(
         d.join("pipeline.yaml"),
-        "experiments: [experiments/kiln.yaml]\ndefault_profile: smoke\n",
+        format!("experiments: [{file}]\ndefault_profile: smoke\n"),
     )
     .unwrap();
     d

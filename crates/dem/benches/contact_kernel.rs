@@ -3,7 +3,9 @@
 //! bed. `cargo bench -p dem` (criterion); speed is never asserted in tests.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dem::contact::{ContactInput, Material, PairParams, TangentialDamping, contact_force};
+use dem::contact::{
+    ContactInput, ContactOptions, Material, PairParams, TangentialDamping, contact_force,
+};
 use dem::math::Dim3;
 use nalgebra::Vector3;
 use std::hint::black_box;
@@ -38,7 +40,8 @@ fn kernel(c: &mut Criterion) {
         b.iter(|| {
             let mut s = Vector3::zeros();
             for (ci, h) in cs.iter().zip(hist.iter_mut()) {
-                s += contact_force::<Dim3, false>(&lin, false, 1e-5, ci, h).force;
+                s += contact_force::<Dim3, false>(&lin, &ContactOptions::default(), 1e-5, ci, h)
+                    .force;
             }
             black_box(s)
         })
@@ -47,7 +50,8 @@ fn kernel(c: &mut Criterion) {
         b.iter(|| {
             let mut s = Vector3::zeros();
             for (ci, h) in cs.iter().zip(hist.iter_mut()) {
-                s += contact_force::<Dim3, true>(&hz, false, 1e-5, ci, h).force;
+                s +=
+                    contact_force::<Dim3, true>(&hz, &ContactOptions::default(), 1e-5, ci, h).force;
             }
             black_box(s)
         })

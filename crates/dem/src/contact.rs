@@ -166,12 +166,29 @@ impl PairTable {
     }
 }
 
+/// How the tangential spring follows the turning contact plane.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum SpringRotation {
+    /// Increment, then drop the spring's normal component (LIGGGHTS/LAMMPS
+    /// `tangential history`; the default, against which the engine was
+    /// validated). The dropped component's energy leaves the spring without
+    /// being counted anywhere (small per step; it accumulates where contacts
+    /// turn a lot under large springs).
+    #[default]
+    Project,
+    /// Turn the old spring into the new tangent plane keeping its length,
+    /// then increment: the spring's energy changes only by the work of the
+    /// relative motion, so energy balances close (the Kruyt study).
+    Rotate,
+}
+
 /// Global switches of the contact model.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ContactOptions {
     pub law: LawKind,
     /// Clip the normal force at zero (no attraction); see the module doc.
     pub limit_force: bool,
+    pub spring_rotation: SpringRotation,
 }
 
 impl Default for ContactOptions {
@@ -179,6 +196,7 @@ impl Default for ContactOptions {
         ContactOptions {
             law: LawKind::Linear,
             limit_force: false,
+            spring_rotation: SpringRotation::Project,
         }
     }
 }
@@ -209,6 +227,8 @@ pub struct ContactOutput<D: Dim> {
     /// Energy the dashpots took in this step, −(F_n − k_n δ) v_n Δt
     /// (+ γ_t |v_t|² Δt while sticking) (J).
     pub damping: f64,
+    /// Normal tangent stiffness dF_n/dδ (N/m).
+    pub stiffness: f64,
 }
 
 /// The contact kernel shared by particle–particle and particle–wall contacts.
@@ -217,11 +237,12 @@ pub struct ContactOutput<D: Dim> {
 #[inline(always)]
 pub fn contact_force<D: Dim, const HERTZ: bool>(
     p: &PairParams,
-    limit_force: bool,
+    opts: &ContactOptions,
     dt: f64,
     c: &ContactInput<D>,
     xi: &mut D::V,
 ) -> ContactOutput<D> {
+    let limit_force = opts.limit_force;
     let n = c.n;
     let vn = c.vc.dot(n);
     let vt = c.vc - n * vn;
@@ -237,9 +258,23 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
     if limit_force && fnm < 0.0 {
         fnm = 0.0;
     }
-    // tangential spring: increment, project
-    let mut s = *xi + vt * dt;
-    s -= n * s.dot(n);
+    // tangential spring: increment, project (or turn, then increment)
+    let mut s = match opts.spring_rotation {
+        SpringRotation::Project => {
+            let mut s = *xi + vt * dt;
+            s -= n * s.dot(n);
+            s
+        }
+        SpringRotation::Rotate => {
+            let old2 = xi.norm2();
+            let mut s = *xi - n * xi.dot(n);
+            let new2 = s.norm2();
+            if new2 > 0.0 {
+                s = s * (old2 / new2).sqrt();
+            }
+            s + vt * dt
+        }
+    };
     let fs = s * (-kt);
     let fs2 = fs.norm2();
     let cap = p.mu * fnm.abs();
@@ -271,6 +306,7 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
         sliding,
         friction,
         damping,
+        stiffness: if HERTZ { 1.5 * kn } else { kn },
     }
 }
 
@@ -300,6 +336,40 @@ mod tests {
         let p = PairParams::hertz(&m, &m, 0.9, 0.5);
         let beta = -p.cn / (2.0 * (5.0f64 / 6.0).sqrt() * (2.0 * effective_youngs(&m, &m)).sqrt());
         assert!((beta + 0.0335).abs() < 5e-5, "beta={beta}");
+    }
+
+    #[test]
+    fn spring_rotation_keeps_the_spring_length_and_projection_drops_its_normal_part() {
+        use crate::math::Dim2;
+        use nalgebra::Vector2;
+        let p = PairParams::linear(1000.0, 500.0, 0.5, 10.0, TangentialDamping::None);
+        // the contact plane turned by 0.1 rad; no relative motion
+        let a = 0.1f64;
+        let c = ContactInput::<Dim2> {
+            n: Vector2::new(a.cos(), a.sin()),
+            delta: 1e-3,
+            vc: Vector2::zeros(),
+            mstar: 1.0,
+            rstar: 0.0,
+        };
+        let xi0 = Vector2::new(0.0, 1e-4);
+        for (rot, len) in [
+            (SpringRotation::Rotate, 1e-4),
+            (SpringRotation::Project, 1e-4 * a.cos()),
+        ] {
+            let opts = ContactOptions {
+                spring_rotation: rot,
+                ..Default::default()
+            };
+            let mut xi = xi0;
+            let out = contact_force::<Dim2, false>(&p, &opts, 1e-3, &c, &mut xi);
+            assert!((xi.norm() - len).abs() < 1e-15, "{rot:?}: {}", xi.norm());
+            assert!(
+                Vector::dot(xi, c.n).abs() < 1e-18,
+                "{rot:?}: in the tangent plane"
+            );
+            assert!(!out.sliding && out.friction == 0.0 && out.damping == 0.0);
+        }
     }
 
     #[test]

@@ -70,24 +70,42 @@ impl PeriodicCell {
 /// How a periodic cell deforms. Rates are strain rates, **compression
 /// positive** (ε̇ = −L̇/L), in 1/s; stresses are compression positive, in Pa
 /// (2D: N/m).
+///
+/// **Servo design (decision).** A stress servo acts through the cell, and
+/// its action reaches the far side of the cell only after a stress wave has
+/// crossed it; a loop faster than that oscillates (seen: gains in strain
+/// units that were stable for 400 disks at I = 10⁻³ rang at 1,000 disks and
+/// I = 5·10⁻³). So the servos here are written in the cell's own measured
+/// units: the stress error is turned into a strain rate through the cell's
+/// affine stiffness S_kk = (1/V) Σ_c k_c ℓ_k⁴/ℓ² (k_c the contact's normal
+/// tangent stiffness; the ledger sums it every step) and a response time
+/// `response` × the wave-transit time t_w = L √(ρ/S) of the cell (ρ the mass
+/// per volume), i.e. ε̇ = (σ_target − σ)/(S τ), τ = response · t_w: the same
+/// loop behaviour for any size, stiffness and loading rate.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum CellControl {
     /// Fixed strain rates per axis.
     Rate([f64; 3]),
     /// Every axis is servo-controlled on its own stress towards `p0`:
-    /// ε̇_k = `max_rate` · clamp(`gain` (p0 − σ_k)/p0, −1, 1) (isotropic
-    /// compaction and relaxation).
-    Isotropic { p0: f64, max_rate: f64, gain: f64 },
+    /// ε̇_k = clamp((p0 − σ_k)/(S_kk τ), ±`max_rate`) (isotropic compaction:
+    /// at `max_rate` while the cell is a gas, S = 0).
+    Isotropic {
+        p0: f64,
+        max_rate: f64,
+        response: f64,
+    },
     /// Axis `axis` at the strain rate `rate`; the other axes share one strain
     /// rate that holds the mean stress p = tr σ / D at `p0`: the volume-keeping
-    /// rate as feed-forward plus proportional + integral terms in strain,
-    /// ε̇_c = −rate/(D−1) + |rate| (kp e + ki ∫ e |dε_axis|), e = (p0 − p)/p0.
+    /// rate −rate/(D−1) as feed-forward, plus a correction
+    /// (p0 − p)/(S_p τ) (S_p = dp/dε of the other axes) and its integral over
+    /// `integral` × τ (0: none), the correction clamped to ±2|rate| (the
+    /// integral does not wind up while clamped).
     ConstantMean {
         axis: usize,
         rate: f64,
         p0: f64,
-        kp: f64,
-        ki: f64,
+        response: f64,
+        integral: f64,
     },
     /// As `ConstantMean`, but holding the mean stress of the other axes at
     /// `sigma` (a constant lateral stress), without feed-forward.
@@ -95,15 +113,25 @@ pub enum CellControl {
         axis: usize,
         rate: f64,
         sigma: f64,
-        kp: f64,
-        ki: f64,
+        response: f64,
+        integral: f64,
     },
+}
+
+/// What a cell controller reads each step (compression positive).
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct CellReading {
+    pub stress: [f64; 3],
+    /// Affine stiffness S_kk (Pa per unit strain).
+    pub stiffness: [f64; 3],
+    /// Wave-transit time of each axis, L_k √(ρ/S_kk) (∞ for a gas).
+    pub wave_time: [f64; 3],
 }
 
 impl CellControl {
     /// A clear error for controls no cell can follow: a non-finite or
-    /// negative target stress, an axis the cell does not have, gains that are
-    /// not finite and non-negative.
+    /// negative target stress, an axis the cell does not have, response
+    /// times that are not positive.
     pub fn validate(&self, dim: usize) -> Result<(), DemError> {
         let bad = |m: String| Err(DemError::Setup(m));
         let finite = |x: f64| x.is_finite();
@@ -113,13 +141,17 @@ impl CellControl {
                     return bad(format!("cell strain rates must be finite, got {r:?}"));
                 }
             }
-            CellControl::Isotropic { p0, max_rate, gain } => {
+            CellControl::Isotropic {
+                p0,
+                max_rate,
+                response,
+            } => {
                 if !(p0 > 0.0 && finite(p0)) {
                     return bad(format!("the target pressure must be positive, got {p0}"));
                 }
-                if !(max_rate > 0.0 && finite(max_rate) && gain > 0.0 && finite(gain)) {
+                if !(max_rate > 0.0 && finite(max_rate) && response > 0.0 && finite(response)) {
                     return bad(format!(
-                        "isotropic servo: max_rate and gain must be positive, got {max_rate} and {gain}"
+                        "isotropic servo: max_rate and response must be positive, got {max_rate} and {response}"
                     ));
                 }
             }
@@ -127,15 +159,15 @@ impl CellControl {
                 axis,
                 rate,
                 p0: s,
-                kp,
-                ki,
+                response,
+                integral,
             }
             | CellControl::ConstantLateral {
                 axis,
                 rate,
                 sigma: s,
-                kp,
-                ki,
+                response,
+                integral,
             } => {
                 if axis >= dim {
                     return bad(format!(
@@ -145,9 +177,14 @@ impl CellControl {
                 if !(s > 0.0 && finite(s)) {
                     return bad(format!("the target stress must be positive, got {s}"));
                 }
-                if !(finite(rate) && kp >= 0.0 && finite(kp) && ki >= 0.0 && finite(ki)) {
+                if !(finite(rate)
+                    && response > 0.0
+                    && finite(response)
+                    && integral >= 0.0
+                    && finite(integral))
+                {
                     return bad(format!(
-                        "servo: rate, kp and ki must be finite (gains ≥ 0), got {rate}, {kp}, {ki}"
+                        "servo: rate must be finite, response positive and integral ≥ 0, got {rate}, {response}, {integral}"
                     ));
                 }
             }
@@ -156,54 +193,76 @@ impl CellControl {
     }
 
     /// The strain rates (compression positive) for the next step, from the
-    /// current contact stress (compression positive) and the integral state.
+    /// cell's reading and the integral state.
     pub(crate) fn strain_rates(
         &self,
         dim: usize,
-        stress: [f64; 3],
-        integral: &mut f64,
+        r: &CellReading,
+        integral_state: &mut f64,
         dt: f64,
     ) -> [f64; 3] {
         let mut out = [0.0; 3];
         match *self {
-            CellControl::Rate(r) => out[..dim].copy_from_slice(&r[..dim]),
-            CellControl::Isotropic { p0, max_rate, gain } => {
+            CellControl::Rate(rates) => out[..dim].copy_from_slice(&rates[..dim]),
+            CellControl::Isotropic {
+                p0,
+                max_rate,
+                response,
+            } => {
                 for k in 0..dim {
-                    out[k] = max_rate * (gain * (p0 - stress[k]) / p0).clamp(-1.0, 1.0);
+                    let tau = response * r.wave_time[k];
+                    let e = p0 - r.stress[k];
+                    let rate = e / (r.stiffness[k] * tau);
+                    out[k] = if rate.is_finite() {
+                        rate.clamp(-max_rate, max_rate)
+                    } else {
+                        max_rate * e.signum()
+                    };
                 }
             }
             CellControl::ConstantMean {
                 axis,
                 rate,
                 p0: target,
-                kp,
-                ki,
+                response,
+                integral,
             }
             | CellControl::ConstantLateral {
                 axis,
                 rate,
                 sigma: target,
-                kp,
-                ki,
+                response,
+                integral,
             } => {
                 let lateral = matches!(self, CellControl::ConstantLateral { .. });
-                let (sum, count) = (0..dim)
-                    .filter(|&k| !lateral || k != axis)
-                    .fold((0.0, 0.0), |(s, c), k| (s + stress[k], c + 1.0));
-                let e = (target - sum / count) / target;
-                *integral += e * rate.abs() * dt;
-                // feed-forward: the lateral rate of an isotropic elastic cell
-                // whose stress follows its volume (ConstantMean: the volume
-                // kept, −rate/(D−1)); the PI terms correct the rest
-                // (dilatancy, anisotropy)
+                let others = (0..dim).filter(|&k| k != axis);
+                let (mut sum, mut count) = (0.0, 0.0);
+                for k in 0..dim {
+                    if !lateral || k != axis {
+                        sum += r.stress[k];
+                        count += 1.0;
+                    }
+                }
+                let stiff: f64 = others.clone().map(|k| r.stiffness[k]).sum::<f64>() / count;
+                let tw = (0..dim).map(|k| r.wave_time[k]).fold(0.0, f64::max);
+                let tau = response * tw;
+                let limit = 2.0 * rate.abs();
+                let mut corr = (target - sum / count) / (stiff * tau);
+                if !corr.is_finite() {
+                    corr = limit * (target - sum / count).signum();
+                }
+                let total = corr + *integral_state;
+                if integral > 0.0 && total.abs() < limit && tau.is_finite() {
+                    *integral_state += corr * dt / (integral * tau);
+                }
                 let ff = if lateral {
                     0.0
                 } else {
                     -rate / (dim as f64 - 1.0).max(1.0)
                 };
-                let lat = ff + rate.abs() * (kp * e + ki * *integral);
-                for (k, o) in out.iter_mut().enumerate().take(dim) {
-                    *o = if k == axis { rate } else { lat };
+                let lat = ff + (corr + *integral_state).clamp(-limit, limit);
+                for k in 0..dim {
+                    out[k] = if k == axis { rate } else { lat };
                 }
             }
         }
@@ -224,6 +283,8 @@ pub struct EnergyLedger {
     /// Σ_c ℓ_k F_k per axis (ℓ from j to i, F on i): the contact stress times
     /// the volume, compression positive.
     pub virial: [f64; 3],
+    /// Σ_c k_c ℓ_k⁴/ℓ² per axis (the affine stiffness times the volume).
+    pub stiffness: [f64; 3],
 }
 
 /// The minimum image of a separation, component by component: valid while
@@ -259,29 +320,37 @@ mod tests {
     }
 
     #[test]
-    fn constant_mean_integral_removes_the_offset() {
-        // a plant whose p falls linearly with the lateral compression deficit:
-        // with the integral term the error goes to zero
+    fn constant_mean_servo_removes_the_offset_of_a_dilating_plant() {
+        // a plant whose p follows the volume and dilates at 0.3 of the axial
+        // rate: the feed-forward alone would leave p rising; the correction and
+        // its integral bring it back to p0
         let c = CellControl::ConstantMean {
             axis: 0,
             rate: 1.0,
             p0: 1.0,
-            kp: 100.0,
-            ki: 2000.0,
+            response: 2.0,
+            integral: 10.0,
         };
-        let mut integral = 0.0;
+        let mut state = 0.0;
         let (mut e1, mut e2) = (0.0f64, 0.0f64);
-        let dt = 1e-5;
+        let dt = 1e-4;
         let modulus = 100.0;
         let mut last = 0.0;
-        for _ in 0..200_000 {
-            // p = 1 + M (ε₁ + ε₂ − 0.5 ε₁)  (needs ε₂ = −ε₁/2 to hold p)
-            let p = 1.0 + modulus * (0.5 * e1 + e2);
-            let r = c.strain_rates(2, [p, p, 0.0], &mut integral, dt);
+        for k in 0..100_000 {
+            // p = 1 + M (ε₁ + ε₂ + 0.3 ε₁)
+            let p = 1.0 + 0.5 * modulus * (1.3 * e1 + e2);
+            let reading = CellReading {
+                stress: [p, p, 0.0],
+                stiffness: [modulus, modulus, 0.0],
+                wave_time: [1e-3, 1e-3, 0.0],
+            };
+            let r = c.strain_rates(2, &reading, &mut state, dt);
             e1 += r[0] * dt;
             e2 += r[1] * dt;
-            last = (p - 1.0).abs();
+            if k > 90_000 {
+                last = f64::max(last, (p - 1.0).abs());
+            }
         }
-        assert!(last < 1e-4, "offset {last}");
+        assert!(last < 1e-6, "offset {last}");
     }
 }

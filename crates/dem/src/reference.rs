@@ -92,6 +92,7 @@ impl ReferenceDrum {
                     ContactOptions {
                         law: LawKind::Linear,
                         limit_force: false,
+                        spring_rotation: Default::default(),
                     },
                     1e-5,
                     vec![mat, mat],
@@ -110,6 +111,7 @@ impl ReferenceDrum {
                     ContactOptions {
                         law: LawKind::HertzMindlin,
                         limit_force: false,
+                        spring_rotation: Default::default(),
                     },
                     2e-6,
                     vec![mat, mat],

@@ -303,7 +303,7 @@ fn compacted(n: usize, mu: f64, seed: u64) -> World<Dim2> {
     w.set_cell_control(CellControl::Isotropic {
         p0: P0,
         max_rate: rate,
-        gain: 5.0,
+        response: 0.05,
     })
     .unwrap();
     w.prepare().unwrap();
@@ -336,10 +336,9 @@ fn biaxial(mut w: World<Dim2>, eps1: f64) -> Biaxial {
         axis: 0,
         rate,
         p0: P0,
-        // the Kruyt study's CHOICE gains; kp = 50 leaves 1.3 % here, and
-        // kp = 300 oscillates (a loop faster than the cell's stress waves)
-        kp: 100.0,
-        ki: 2000.0,
+        // the Kruyt study's CHOICE (0.02 holds p too, 0.1 leaves 1–2 %)
+        response: 0.05,
+        integral: 100.0,
     })
     .unwrap();
     let l0 = w.cell_lengths().unwrap();
@@ -462,14 +461,14 @@ fn what_the_cell_cannot_do_is_a_clear_error() {
         CellControl::Isotropic {
             p0: -1.0,
             max_rate: 1.0,
-            gain: 1.0,
+            response: 1.0,
         },
         CellControl::ConstantMean {
             axis: 2,
             rate: 1.0,
             p0: 1.0,
-            kp: 1.0,
-            ki: 0.0,
+            response: 1.0,
+            integral: 0.0,
         },
         CellControl::Rate([1e3, 0.0, 0.0]),
     ];

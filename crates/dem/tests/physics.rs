@@ -124,6 +124,7 @@ fn chung_ooi_1_hertz_sphere_sphere() {
         contact: ContactOptions {
             law: LawKind::HertzMindlin,
             limit_force: false,
+            spring_rotation: Default::default(),
         },
         ..Default::default()
     };
@@ -169,6 +170,7 @@ fn chung_ooi_2_hertz_sphere_rigid_plane() {
         contact: ContactOptions {
             law: LawKind::HertzMindlin,
             limit_force: false,
+            spring_rotation: Default::default(),
         },
         ..Default::default()
     };
@@ -216,6 +218,7 @@ fn binary_restitution(law: LawKind, e: f64) -> f64 {
         contact: ContactOptions {
             law,
             limit_force: false,
+            spring_rotation: Default::default(),
         },
         ..Default::default()
     };
@@ -261,6 +264,7 @@ fn chung_ooi_4_oblique_impact_gross_sliding() {
             contact: ContactOptions {
                 law: LawKind::HertzMindlin,
                 limit_force: false,
+                spring_rotation: Default::default(),
             },
             ..Default::default()
         };
@@ -323,6 +327,7 @@ fn settle_on_plane(law: LawKind) -> (f64, f64) {
         contact: ContactOptions {
             law,
             limit_force: false,
+            spring_rotation: Default::default(),
         },
         ..Default::default()
     };

@@ -11,6 +11,7 @@
 pub mod figure;
 mod generic;
 mod kiln;
+mod kruyt;
 mod page;
 mod results;
 pub mod table;
@@ -93,6 +94,7 @@ pub struct SectionInput<'a> {
 fn renderer(study: &str) -> Option<fn(&SectionInput) -> Section> {
     match study {
         "rotary_kiln" => Some(kiln::section),
+        "kruyt" => Some(kruyt::section),
         "random_walkers" => Some(walkers::section),
         _ => None,
     }

@@ -252,6 +252,7 @@ impl Scenario {
             contact: ContactOptions {
                 law,
                 limit_force: self.contact.limit_force,
+                spring_rotation: Default::default(),
             },
             skin: self.skin,
             max_overlap_fraction: self.max_overlap_fraction,

@@ -3,6 +3,7 @@
 //! (`pipeline::Stage`); the pipeline never sees physics.
 
 pub mod kiln;
+pub mod kruyt;
 pub mod planned;
 pub mod walkers;
 
@@ -77,6 +78,30 @@ fn stage_fingerprint(
     fingerprint::hash_hex(s.as_bytes())
 }
 
+/// The cells of row `row` of `t` in the order of `columns` (a column missing
+/// from `t`, or of another type, is an error naming the task): how the
+/// aggregates copy per-task rows into gathered tables.
+pub(crate) fn row_cells(
+    t: &store::Table,
+    row: usize,
+    columns: &[store::Column],
+    task: &str,
+) -> Result<Vec<store::Cell>, pipeline::StageError> {
+    use store::{Cell, ColType, ColumnData};
+    columns
+        .iter()
+        .map(|c| match (c.ty, t.columns.get(c.name)) {
+            (ColType::Str, Some(ColumnData::Str(v))) => Ok(Cell::Str(v[row].clone())),
+            (ColType::U64, Some(ColumnData::U64(v))) => Ok(Cell::U64(v[row])),
+            (ColType::F64, Some(ColumnData::F64(v))) => Ok(Cell::F64(v[row])),
+            _ => Err(pipeline::StageError::Failed(format!(
+                "{task}: column {} missing or mistyped",
+                c.name
+            ))),
+        })
+        .collect()
+}
+
 /// The registry: every study of this build, in report order. The pipeline
 /// takes its stage kinds from here and the report its sections; adding a
 /// study is one module and one line here.
@@ -85,7 +110,7 @@ pub fn registry() -> Vec<Box<dyn pipeline::Study>> {
         Box::new(kiln::Kiln),
         Box::new(planned::Planned(&planned::STIRRER)),
         Box::new(planned::Planned(&planned::AZEMA)),
-        Box::new(planned::Planned(&planned::KRUYT)),
+        Box::new(kruyt::Kruyt),
         Box::new(walkers::RandomWalkers),
     ]
 }

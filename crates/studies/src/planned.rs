@@ -31,11 +31,3 @@ pub static AZEMA: contract::StudyDecl = contract::StudyDecl {
     params: &[],
     tables: &[],
 };
-
-pub static KRUYT: contract::StudyDecl = contract::StudyDecl {
-    name: "kruyt",
-    title: "Study 4: 2D biaxial tests of disks at various friction (Kruyt)",
-    summary: "strength, dilatancy, stress–force–fabric relation, energy and dissipation",
-    params: &[],
-    tables: &[],
-};

@@ -3,7 +3,9 @@
 //! controller that sets the next step's velocity gradient.
 
 use super::World;
-use crate::domain::{CellControl, Domain, EnergyLedger, image_component, wrap_component};
+use crate::domain::{
+    CellControl, CellReading, Domain, EnergyLedger, image_component, wrap_component,
+};
 use crate::error::DemError;
 use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
@@ -26,6 +28,8 @@ pub(crate) struct CellState {
     pub ledger: EnergyLedger,
     /// `ledger.virial` holds an evaluation after a step (for the trapezoid).
     pub have_virial: bool,
+    /// Total mass (for the wave-transit time), set at every list build.
+    pub mass: f64,
 }
 
 /// One pair's share of the ledger at one evaluation.
@@ -35,6 +39,8 @@ pub(crate) struct PairEnergy<D: Dim> {
     pub damping: f64,
     /// ℓ_k F_k per axis.
     pub virial: D::V,
+    /// k ℓ_k⁴/ℓ² per axis.
+    pub stiffness: D::V,
 }
 
 impl CellState {
@@ -49,6 +55,7 @@ impl CellState {
             cutoff: 0.0,
             ledger: EnergyLedger::default(),
             have_virial: false,
+            mass: 0.0,
         };
         c.update_inverse();
         c
@@ -192,21 +199,24 @@ impl<D: Dim> World<D> {
         }
         let pe = &self.pair_energy;
         let n = pe.len();
-        let parts: Vec<(f64, f64, D::V)> = (0..n.div_ceil(CHUNK))
+        let parts: Vec<(f64, f64, D::V, D::V)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
-                let mut s = (0.0, 0.0, D::V::zero());
+                let mut s = (0.0, 0.0, D::V::zero(), D::V::zero());
                 for e in &pe[c * CHUNK..((c + 1) * CHUNK).min(n)] {
                     s.0 += e.friction;
                     s.1 += e.damping;
                     s.2 += e.virial;
+                    s.3 += e.stiffness;
                 }
                 s
             })
             .collect();
-        let (fric, damp, vir) = parts.into_iter().fold((0.0, 0.0, D::V::zero()), |a, b| {
-            (a.0 + b.0, a.1 + b.1, a.2 + b.2)
-        });
+        let (fric, damp, vir, stiff) = parts
+            .into_iter()
+            .fold((0.0, 0.0, D::V::zero(), D::V::zero()), |a, b| {
+                (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
+            });
         let dt = self.cfg.dt;
         let c = self.cell.as_mut().expect("checked above");
         let mut virial = [0.0; 3];
@@ -230,11 +240,15 @@ impl<D: Dim> World<D> {
         c.ledger.damping += damp;
         c.ledger.virial = virial;
         let v = c.volume::<D>();
-        let mut stress = [0.0; 3];
+        let density = c.mass / v;
+        let mut reading = CellReading::default();
         for k in 0..D::D {
-            stress[k] = virial[k] / v;
+            c.ledger.stiffness[k] = stiff.get(k);
+            reading.stress[k] = virial[k] / v;
+            reading.stiffness[k] = stiff.get(k) / v;
+            reading.wave_time[k] = c.lengths[k] * (density / reading.stiffness[k]).sqrt();
         }
-        let rates = c.control.strain_rates(D::D, stress, &mut c.integral, dt);
+        let rates = c.control.strain_rates(D::D, &reading, &mut c.integral, dt);
         for (g, r) in c.grad.iter_mut().zip(rates).take(D::D) {
             *g = -r;
         }

@@ -93,8 +93,10 @@ impl<D: Dim> World<D> {
         self.skin = self.effective_skin();
         let cell = 2.0 * self.r_max() + self.skin;
         self.wrap_into_cell();
+        let mass: f64 = self.inv_m.iter().map(|m| 1.0 / m).sum();
         if let Some(c) = self.cell.as_mut() {
             c.cutoff = cell;
+            c.mass = mass;
         }
         let mut grid = self.grid_of(&self.x, cell);
         let resort = self.cfg.resort_every > 0 && self.rebuilds % self.cfg.resort_every as u64 == 0;

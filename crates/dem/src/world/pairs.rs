@@ -173,8 +173,7 @@ impl<D: Dim> World<D> {
             mstar: 1.0 / (mi + mj),
             rstar: if HERTZ { ri * rj / rs } else { 0.0 },
         };
-        let out =
-            contact_force::<D, HERTZ>(p, self.cfg.contact.limit_force, self.cfg.dt, &input, hist);
+        let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, hist);
         *flags = 1 | ((out.sliding as u8) << 1);
         Some(Hit {
             force: out.force,
@@ -185,6 +184,10 @@ impl<D: Dim> World<D> {
                 friction: out.friction,
                 damping: out.damping,
                 virial: D::V::from_fn(|k| d.get(k) * out.force.get(k)),
+                stiffness: D::V::from_fn(|k| {
+                    let l2 = d.get(k) * d.get(k);
+                    out.stiffness * l2 * l2 / d2
+                }),
             },
         })
     }

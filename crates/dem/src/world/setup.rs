@@ -117,6 +117,15 @@ impl<D: Dim> World<D> {
         self.kick_pending = false;
     }
 
+    /// Set every velocity and angular velocity to zero (a quench: the
+    /// relaxation of a packing without global damping). Positions, forces
+    /// and springs stay as they are.
+    pub fn quench(&mut self) {
+        self.flush_kick();
+        self.v.iter_mut().for_each(|v| *v = D::V::zero());
+        self.w.iter_mut().for_each(|w| *w = D::A::zero());
+    }
+
     pub fn set_dt(&mut self, dt: f64) {
         self.flush_kick();
         self.cfg.dt = dt;

@@ -290,7 +290,13 @@ impl<D: Dim> World<D> {
 }
 
 fn save_cell(e: &mut Encoder, c: &CellState) {
-    for v in [c.lengths, c.ref_lengths, c.grad, c.ledger.virial] {
+    for v in [
+        c.lengths,
+        c.ref_lengths,
+        c.grad,
+        c.ledger.virial,
+        c.ledger.stiffness,
+    ] {
         for x in v {
             e.f64(x);
         }
@@ -302,6 +308,7 @@ fn save_cell(e: &mut Encoder, c: &CellState) {
     e.f64(c.ledger.friction);
     e.f64(c.ledger.damping);
     e.bool(c.have_virial);
+    e.f64(c.mass);
 }
 
 fn restore_cell(d: &mut Decoder) -> Result<CellState, CheckpointError> {
@@ -312,6 +319,7 @@ fn restore_cell(d: &mut Decoder) -> Result<CellState, CheckpointError> {
     let ref_lengths = three(d)?;
     let grad = three(d)?;
     let virial = three(d)?;
+    let stiffness = three(d)?;
     let control = restore_control(d)?;
     let mut c = CellState::new(lengths, control);
     c.ref_lengths = ref_lengths;
@@ -323,8 +331,10 @@ fn restore_cell(d: &mut Decoder) -> Result<CellState, CheckpointError> {
         friction: d.f64("the ledger")?,
         damping: d.f64("the ledger")?,
         virial,
+        stiffness,
     };
     c.have_virial = d.bool("the ledger")?;
+    c.mass = d.f64("the cell")?;
     Ok(c)
 }
 
@@ -334,31 +344,39 @@ fn save_control(e: &mut Encoder, c: &CellControl) {
             e.u8(0);
             r.iter().for_each(|&x| e.f64(x));
         }
-        CellControl::Isotropic { p0, max_rate, gain } => {
+        CellControl::Isotropic {
+            p0,
+            max_rate,
+            response,
+        } => {
             e.u8(1);
-            [p0, max_rate, gain].iter().for_each(|&x| e.f64(x));
+            [p0, max_rate, response].iter().for_each(|&x| e.f64(x));
         }
         CellControl::ConstantMean {
             axis,
             rate,
             p0,
-            kp,
-            ki,
+            response,
+            integral,
         } => {
             e.u8(2);
             e.u64(axis as u64);
-            [rate, p0, kp, ki].iter().for_each(|&x| e.f64(x));
+            [rate, p0, response, integral]
+                .iter()
+                .for_each(|&x| e.f64(x));
         }
         CellControl::ConstantLateral {
             axis,
             rate,
             sigma,
-            kp,
-            ki,
+            response,
+            integral,
         } => {
             e.u8(3);
             e.u64(axis as u64);
-            [rate, sigma, kp, ki].iter().for_each(|&x| e.f64(x));
+            [rate, sigma, response, integral]
+                .iter()
+                .for_each(|&x| e.f64(x));
         }
     }
 }
@@ -370,26 +388,26 @@ fn restore_control(d: &mut Decoder) -> Result<CellControl, CheckpointError> {
         1 => CellControl::Isotropic {
             p0: d.f64(w)?,
             max_rate: d.f64(w)?,
-            gain: d.f64(w)?,
+            response: d.f64(w)?,
         },
         k @ (2 | 3) => {
             let axis = d.u64(w)? as usize;
-            let (rate, target, kp, ki) = (d.f64(w)?, d.f64(w)?, d.f64(w)?, d.f64(w)?);
+            let (rate, target, response, integral) = (d.f64(w)?, d.f64(w)?, d.f64(w)?, d.f64(w)?);
             if k == 2 {
                 CellControl::ConstantMean {
                     axis,
                     rate,
                     p0: target,
-                    kp,
-                    ki,
+                    response,
+                    integral,
                 }
             } else {
                 CellControl::ConstantLateral {
                     axis,
                     rate,
                     sigma: target,
-                    kp,
-                    ki,
+                    response,
+                    integral,
                 }
             }
         }

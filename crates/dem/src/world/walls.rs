@@ -101,7 +101,7 @@ impl<D: Dim> World<D> {
                 };
                 let out = contact_force::<D, HERTZ>(
                     par,
-                    self.cfg.contact.limit_force,
+                    &self.cfg.contact,
                     self.cfg.dt,
                     &input,
                     &mut slot.hist,

@@ -1,40 +1,19 @@
 //! The kiln's aggregate stage: the published tables gathered over all runs.
 
 use super::KilnParams;
+use crate::row_cells;
 use contract::TableDecl;
 use contract::kiln::{
     FIT, exponent, profiles, profiles_all, series, series_all, setup, setup_all, summary,
     velocity_field, velocity_field_all,
 };
 use pipeline::{Input, Scope, Stage, StageContext, StageError};
-use store::{Cell, ColType, Column, ColumnData, Table, TableWriter, read_table};
+use store::{Cell, TableWriter, read_table};
 
 /// Gathers the per-run tables into `results/<experiment>/`: the summary (one
 /// row per run), the D* exponent per (dim, J), and the series, profiles and
 /// velocity fields of every run (each row led by task, dim, Fr, J).
 pub struct Aggregate;
-
-/// The cells of row `row` of `t` in the order of `schema` (columns missing from
-/// `t` are an error naming the task).
-fn row_cells(
-    t: &Table,
-    row: usize,
-    columns: &[Column],
-    task: &str,
-) -> Result<Vec<Cell>, StageError> {
-    columns
-        .iter()
-        .map(|c| match (c.ty, t.columns.get(c.name)) {
-            (ColType::Str, Some(ColumnData::Str(v))) => Ok(Cell::Str(v[row].clone())),
-            (ColType::U64, Some(ColumnData::U64(v))) => Ok(Cell::U64(v[row])),
-            (ColType::F64, Some(ColumnData::F64(v))) => Ok(Cell::F64(v[row])),
-            _ => Err(StageError::Failed(format!(
-                "{task}: column {} missing or mistyped",
-                c.name
-            ))),
-        })
-        .collect()
-}
 
 /// Concatenate the per-run table `per_run` of every run into `all`, each row
 /// led by the run's identity (`contract::kiln::RUN_ID`).
