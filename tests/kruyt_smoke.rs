@@ -12,6 +12,9 @@ use std::process::Command;
 #[test]
 fn kruyt_smoke_profile_runs_end_to_end() {
     let d = support::smoke_workspace("kruyt-smoke", "kruyt");
+    let pipeline = d.join("pipeline.yaml");
+    let text = std::fs::read_to_string(&pipeline).unwrap();
+    std::fs::write(&pipeline, format!("{text}report: report/\n")).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_repro"))
         .arg("run")
         .current_dir(&d)

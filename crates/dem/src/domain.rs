@@ -31,7 +31,9 @@
 //! bitwise independent of the thread count): the boundary work
 //! W = ∫ σ:dε V (trapezoidal in time), the frictional dissipation (per step
 //! of a sliding contact μF_n |Δs_slip|, the slip being what the Coulomb cap
-//! cuts from the trial spring, (|F_s| − μF_n)/k_t) and the viscous dissipation (the dashpots' power, −(F_n − F_n^el) v_n Δt
+//! cuts from the trial spring, (|F_s| − μF_n)/k_t, and, when a contact of the
+//! linear law opens, the energy left in its spring, ½k_t|ξ|², which the slip
+//! of its vanishing normal force would shed) and the viscous dissipation (the dashpots' power, −(F_n − F_n^el) v_n Δt
 //! plus γ_t |v_t|² Δt while sticking), and the contact virial Σ ℓ⊗F of the last
 //! evaluation, from which the stress controller reads the stress. Then
 //! W − ΔU − ΔE_kin = D_fric + D_damp up to the time discretisation (engine test).

@@ -66,18 +66,7 @@ pub fn section(input: &SectionInput) -> Section {
             .unwrap()
     });
     if let Some(p) = &s.provenance {
-        let lines: Vec<String> = input
-            .decl
-            .params
-            .iter()
-            .filter(|d| d.origin == contract::Origin::Choice)
-            .filter_map(|d| {
-                p.parameters
-                    .iter()
-                    .find(|(n, _)| n == d.name)
-                    .map(|(_, v)| format!("{} ({}) = {v}", d.description, d.name))
-            })
-            .collect();
+        let lines = crate::choices_used(input.decl, p);
         s.blocks.push(Block::Text(format!(
             "{} tests of {} disks in a periodic cell, constant p = p₀ (the lateral axis servo-controlled), strain-controlled along axis 1. Stresses compression positive; energies per unit initial cell area, so W/p₀ is a strain. CHOICE values (ours, not the paper's; spec D.1/D.4): {}.",
             tests.len(),
@@ -373,15 +362,7 @@ fn checks(sum: &Table, tests: &[Test]) -> ReportTable {
     );
     let mut rows = vec![];
     let mut check = |name: &str, found: String, ok: Option<bool>| {
-        rows.push(vec![
-            name.to_string(),
-            found,
-            match ok {
-                Some(true) => "✔".into(),
-                Some(false) => "✘".into(),
-                None => "not testable in this profile".into(),
-            },
-        ])
+        rows.push(vec![name.to_string(), found, crate::verdict(ok)])
     };
     let worst = |v: &[f64], f: &dyn Fn(&Test) -> bool| {
         tests

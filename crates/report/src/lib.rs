@@ -124,6 +124,32 @@ pub fn sections(results_dir: &Path, studies: &[StudyEntry]) -> Vec<Section> {
     out
 }
 
+/// Every CHOICE the study declares, with the value the results used:
+/// "description (name) = value" (what each section lists where results are
+/// reported).
+pub(crate) fn choices_used(decl: &contract::StudyDecl, p: &Provenance) -> Vec<String> {
+    decl.params
+        .iter()
+        .filter(|d| d.origin == contract::Origin::Choice)
+        .filter_map(|d| {
+            p.parameters
+                .iter()
+                .find(|(n, _)| n == d.name)
+                .map(|(_, v)| format!("{} ({}) = {v}", d.description, d.name))
+        })
+        .collect()
+}
+
+/// The verdict column of a checks table: ✔, ✘, or a check the profile
+/// cannot make.
+pub(crate) fn verdict(ok: Option<bool>) -> String {
+    match ok {
+        Some(true) => "✔".into(),
+        Some(false) => "✘".into(),
+        None => "not testable in this profile".into(),
+    }
+}
+
 fn not_run(decl: &contract::StudyDecl) -> Section {
     Section {
         id: decl.name.into(),

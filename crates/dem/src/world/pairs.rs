@@ -114,6 +114,7 @@ impl<D: Dim> World<D> {
         hist: &mut D::V,
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
+        opened: &mut f64,
     ) -> Option<Hit<D>> {
         // SAFETY: i and j come from the Verlet list, which only holds indices
         // below len(); every per-particle array has len() entries.
@@ -134,6 +135,19 @@ impl<D: Dim> World<D> {
         let d2 = d.norm2();
         if d2 >= rs * rs {
             if *flags != 0 {
+                if PERIODIC && !HERTZ {
+                    // the ledger: a contact that opens sheds its spring's
+                    // energy (the slip its vanishing normal force would
+                    // cause); Hertz springs vanish with the overlap
+                    // SAFETY: as above.
+                    let (si, sj) = unsafe {
+                        (
+                            *self.species.get_unchecked(i) as usize,
+                            *self.species.get_unchecked(j) as usize,
+                        )
+                    };
+                    *opened = 0.5 * self.table.get(si, sj).kt * hist.norm2();
+                }
                 *flags = 0;
                 *hist = D::V::zero();
             }
@@ -245,19 +259,26 @@ impl<D: Dim> World<D> {
                         }
                         continue;
                     }
+                    let mut opened = 0.0;
+                    let touch = self.pair_kernel::<HERTZ, PERIODIC>(
+                        i,
+                        j,
+                        hist.get_unchecked_mut(o),
+                        flags.get_unchecked_mut(o),
+                        bad,
+                        &mut opened,
+                    );
+                    if PERIODIC && opened != 0.0 {
+                        energy[o].friction = opened;
+                    }
                     if let Some(Hit {
                         force,
                         nxft: c,
                         ai,
                         aj,
                         energy: e,
-                    }) = self.pair_kernel::<HERTZ, PERIODIC>(
-                        i,
-                        j,
-                        hist.get_unchecked_mut(o),
-                        flags.get_unchecked_mut(o),
-                        bad,
-                    ) {
+                    }) = touch
+                    {
                         if let Some(r) = rec.as_deref_mut() {
                             r[o] = force;
                         }
@@ -362,13 +383,19 @@ impl<D: Dim> World<D> {
                     {
                         let o = k as usize - kb[b];
                         let j = this.nl.j[k as usize] as usize;
-                        *slot = match this.pair_kernel::<HERTZ, PERIODIC>(
+                        let mut opened = 0.0;
+                        let hit = this.pair_kernel::<HERTZ, PERIODIC>(
                             i as usize,
                             j,
                             &mut hb[o],
                             &mut flb[o],
                             &mut bad,
-                        ) {
+                            &mut opened,
+                        );
+                        if PERIODIC && opened != 0.0 {
+                            eb[o].friction = opened;
+                        }
+                        *slot = match hit {
                             Some(h) => {
                                 if PERIODIC {
                                     eb[o] = h.energy;

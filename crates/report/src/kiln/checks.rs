@@ -83,15 +83,7 @@ pub(super) fn trend_checks(results: &Results, runs: &[Run]) -> (ReportTable, Vec
     let mut rows: Vec<Vec<String>> = vec![];
     let mut notes = vec![];
     let mut check = |name: &str, found: String, ok: Option<bool>| {
-        rows.push(vec![
-            name.to_string(),
-            found,
-            match ok {
-                Some(true) => "✔".into(),
-                Some(false) => "✘".into(),
-                None => "not testable in this profile".into(),
-            },
-        ]);
+        rows.push(vec![name.to_string(), found, crate::verdict(ok)]);
         ok
     };
     // β: its 95 % interval contains 1, and D varies by less than 1.5× over Fr

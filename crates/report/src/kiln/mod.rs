@@ -134,18 +134,7 @@ pub(crate) fn section(input: &SectionInput) -> Section {
     let runs = runs(&summary, results.table(&setup_all::TABLE).ok().as_ref());
     if let Some(p) = &s.provenance {
         // every CHOICE the study declares, with the value the results used
-        let lines: Vec<String> = input
-            .decl
-            .params
-            .iter()
-            .filter(|d| d.origin == contract::Origin::Choice)
-            .filter_map(|d| {
-                p.parameters
-                    .iter()
-                    .find(|(n, _)| n == d.name)
-                    .map(|(_, v)| format!("{} ({}) = {v}", d.description, d.name))
-            })
-            .collect();
+        let lines = crate::choices_used(input.decl, p);
         s.blocks.push(Block::Text(format!(
             "{} runs ({} in 3D, {} in 2D). CHOICE values (ours, not the paper's; spec A.7): {}; end walls co-rotate with the drum; rotation starts as a step at n = 0. 2D runs are spheres restricted to the transverse plane (spec A.4 CHOICE; the grid uses disk-area fractions). Grid-dependent quantities (M, S) use the slice/grid spacing above.",
             runs.len(),
