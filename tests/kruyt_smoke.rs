@@ -86,7 +86,10 @@ print("ok")
     let text = std::fs::read_to_string(&exp).unwrap();
     std::fs::write(
         &exp,
-        text.replace("    n_particles: 1000\n", "    n_particles: 1000\n    p0: -1.0\n"),
+        text.replace(
+            "    n_particles: 1000\n",
+            "    n_particles: 1000\n    p0: -1.0\n",
+        ),
     )
     .unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_repro"))
