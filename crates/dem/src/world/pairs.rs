@@ -55,6 +55,9 @@ pub(crate) struct BlockPlan {
     /// seen from the partner's side, by block, then particle, then pair index.
     pub incoming: Vec<(u32, u32)>,
     pub incoming_start: Vec<usize>,
+    /// Zeros, one per entry of `kb`: the block bounds of an empty ledger
+    /// (open worlds), kept here so the pair pass allocates nothing per step.
+    pub no_ledger: Vec<usize>,
 }
 
 impl BlockPlan {
@@ -93,6 +96,7 @@ impl BlockPlan {
         }
         BlockPlan {
             block,
+            no_ledger: vec![0; kb.len()],
             kb,
             remote,
             remote_start,
@@ -345,17 +349,13 @@ impl<D: Dim> World<D> {
         if PERIODIC {
             energy.fill(PairEnergy::default());
         }
-        // open worlds keep no ledger: an empty slice per block
-        let energy_bounds: Vec<usize> = if PERIODIC {
-            self.plan.kb.clone()
-        } else {
-            vec![0; self.plan.kb.len()]
-        };
         let mut wall_slots = std::mem::take(&mut self.wall_slots);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let this = &*self;
         let plan = &this.plan;
         let kb = &plan.kb;
+        // open worlds keep no ledger: an empty slice per block
+        let energy_bounds: &[usize] = if PERIODIC { kb } else { &plan.no_ledger };
         fn split_blocks<'a, T>(mut rest: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
             let mut out = Vec::with_capacity(bounds.len());
             for w in bounds.windows(2) {
@@ -373,7 +373,7 @@ impl<D: Dim> World<D> {
                 .into_par_iter()
                 .zip(split_blocks(&mut flags, kb))
                 .zip(split_blocks(&mut remote_force, &plan.remote_start))
-                .zip(split_blocks(&mut energy, &energy_bounds))
+                .zip(split_blocks(&mut energy, energy_bounds))
                 .enumerate()
                 .map(|(b, (((hb, flb), rf), eb))| {
                     let mut bad = None;
@@ -432,7 +432,7 @@ impl<D: Dim> World<D> {
             .into_par_iter()
             .zip(split_blocks(&mut flags, kb))
             .zip(recs)
-            .zip(split_blocks(&mut energy, &energy_bounds))
+            .zip(split_blocks(&mut energy, energy_bounds))
             .zip(
                 f.par_chunks_mut(block)
                     .zip(t.par_chunks_mut(block))
