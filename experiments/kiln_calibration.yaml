@@ -22,9 +22,11 @@ profiles:
     dt_factor: 5.0
     settle_max_time: 0.5
     grid:
+      # R/r̄ = 12: the fill lattice of an R/r̄ = 8 or 10 drum holds fewer
+      # spheres than J = 40 % asks for (144 of 171, 328 of 333)
       zip:
         dim: [3, 3]
-        R_over_r: [8.0, 8.0]
+        R_over_r: [12.0, 12.0]
         Fr: [0.25, 2.25]
         J: [0.4, 0.4]
   quick:

@@ -283,11 +283,14 @@ impl Cache {
         TaskRecord::parse(&text).ok()
     }
 
-    /// Write the record (last, atomically) and the per-id pointer.
+    /// Write the record (last, atomically) and the per-id pointer. The
+    /// temporary names carry the host, the process and a counter, so two
+    /// processes committing at once (jobs on two nodes of a shared store)
+    /// never write into each other's temporary file; the rename is atomic.
     pub fn commit(&self, key: &str, id: &str, record: &Value) -> Result<(), store::StoreError> {
         let bytes = serde_json::to_vec_pretty(record).unwrap_or_default();
-        store::write_atomic(&self.record_path(key), &bytes)?;
-        store::write_atomic(&self.last_path(id), &bytes)?;
+        write_atomic_unique(&self.record_path(key), &bytes)?;
+        write_atomic_unique(&self.last_path(id), &bytes)?;
         let _ = std::fs::remove_file(self.failed_path(key));
         Ok(())
     }
@@ -518,6 +521,41 @@ impl Drop for Lock {
 
 pub fn hostname() -> String {
     host()
+}
+
+/// Write `bytes` to `dest` through a temporary file in the same directory
+/// whose name is unique to this host, process and call, then fsync and
+/// rename: concurrent writers of one destination each rename a complete file.
+pub fn write_atomic_unique(dest: &Path, bytes: &[u8]) -> Result<(), store::StoreError> {
+    use std::io::Write;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static SEQ: AtomicU64 = AtomicU64::new(0);
+    let path = dest.display().to_string();
+    let io = |source| store::StoreError::Io {
+        path: path.clone(),
+        source,
+    };
+    let dir = dest.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = dest
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let tmp = dir.join(format!(
+        ".{name}.{}.{}.{}.tmp",
+        hostname(),
+        std::process::id(),
+        SEQ.fetch_add(1, Ordering::Relaxed)
+    ));
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, dest)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
 }
 
 /// Whether process `pid` of this host is running.

@@ -88,7 +88,7 @@ pub struct UpstreamNotDone(pub String);
 
 /// Output hashes of a task's dependencies (keyed `task:name`) and the inputs
 /// to hand to the stage, or the first dependency whose outputs are not known.
-fn input_hashes<'a>(
+pub(crate) fn input_hashes<'a>(
     task: &Task,
     plan: &Plan,
     outputs: impl Fn(usize) -> Option<&'a BTreeMap<String, String>>,
@@ -115,7 +115,7 @@ fn input_hashes<'a>(
 
 /// The key inputs of task `k` given its dependencies' outputs: the upstream
 /// outputs, or for the finale the published files.
-fn key_inputs<'a>(
+pub(crate) fn key_inputs<'a>(
     plan: &Plan,
     k: usize,
     cache: &Cache,
@@ -149,11 +149,12 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
         })
         .unwrap_or_default();
     for (k, t) in plan.tasks.iter().enumerate() {
-        let last = cache.last(&t.id);
+        // the latest record of this id: read only for a task that is not fresh
+        let last = || cache.last(&t.id);
         let (state, reason, key, parts) = match key_inputs(plan, k, cache, |d| outputs[d].as_ref())
         {
             Err(up) => {
-                let st = if last.is_some() {
+                let st = if last().is_some() {
                     State::Stale
                 } else {
                     State::Missing
@@ -188,8 +189,8 @@ pub fn status(plan: &Plan, cache: &Cache) -> Vec<TaskStatus> {
                         Some(key),
                         Some(parts),
                     )
-                } else if let Some(old) = last.as_ref().map(|l| &l.parts) {
-                    let d = parts.diff(old);
+                } else if let Some(old) = last().map(|l| l.parts) {
+                    let d = parts.diff(&old);
                     let reason = if d.is_empty() {
                         "outputs missing from the store".to_string()
                     } else {
@@ -374,7 +375,7 @@ pub fn selection(plan: &Plan, only: Option<&str>) -> Result<Vec<bool>, NoMatch> 
 
 /// Whether `--force` applies to task `k` (all selected tasks, or with
 /// `--only` just the ones the pattern names).
-fn forced(opts: &RunOptions, hit: &Option<Vec<bool>>, k: usize) -> bool {
+pub(crate) fn forced(opts: &RunOptions, hit: &Option<Vec<bool>>, k: usize) -> bool {
     opts.force && hit.as_ref().is_none_or(|h| h[k])
 }
 
@@ -407,7 +408,7 @@ const FINALE_OWNED: &[&str] = &[".svg", ".png"];
 /// provenance (the finale's to the report directory). A task that just ran
 /// always writes its provenance; a cached one skips files that already hold
 /// its bytes, task and profile.
-fn publish(
+pub(crate) fn publish(
     plan: &Plan,
     k: usize,
     record: &TaskRecord,
@@ -797,6 +798,7 @@ impl Executor for LocalExecutor {
                                 commit: true,
                                 notice: Some(&|m: &str| obs.notice(m)),
                                 checkpoint_every: Some(opts.checkpoint_every),
+                                adopt_any_host: false,
                             },
                         );
                         let mut g = shared.lock().unwrap();

@@ -11,6 +11,7 @@ pub mod maintain;
 pub mod plan;
 pub mod runner;
 pub mod schema;
+pub mod slurm;
 pub mod spec;
 pub mod stage;
 

@@ -93,6 +93,7 @@ pub fn rerun_sample(
                 commit: false,
                 notice: None,
                 checkpoint_every: None,
+                adopt_any_host: false,
             },
         )?;
         ran += 1;

@@ -43,6 +43,10 @@ pub struct RunTask<'a> {
     /// inside: only when asked to stop), or no checkpoints at all (and no
     /// resuming) when `None`.
     pub checkpoint_every: Option<Option<std::time::Duration>>,
+    /// Adopt an interrupted run's directory of this key left by any host,
+    /// not only by a dead process of this one: for a task that runs as a
+    /// Slurm job, whose head guarantees it is the only live run of its key.
+    pub adopt_any_host: bool,
 }
 
 pub(crate) fn now() -> f64 {
@@ -64,15 +68,18 @@ pub fn tmp_dir(cache: &Cache, key: &str) -> PathBuf {
 /// Move the directory a dead process of this host left for `key` with a
 /// checkpoint in it to `tmp` (this process's name for it); returns the old
 /// name. The store's lock keeps two live processes from running one key.
-fn adopt_interrupted(cache: &Cache, key: &str, tmp: &Path) -> Option<String> {
+fn adopt_interrupted(cache: &Cache, key: &str, tmp: &Path, any_host: bool) -> Option<String> {
     let dir = cache.dir.join("tmp");
     let prefix = format!("{key}.");
+    let own = tmp.file_name()?.to_string_lossy().into_owned();
     let dead: Vec<PathBuf> = std::fs::read_dir(&dir)
         .ok()?
         .flatten()
         .filter(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
-            name.starts_with(&prefix) && crate::maintain::stale_tmp(&name)
+            name.starts_with(&prefix)
+                && name != own
+                && (crate::maintain::stale_tmp(&name) || any_host)
         })
         .map(|e| e.path())
         .collect();
@@ -119,7 +126,7 @@ pub fn run_task(
     };
     let _ = std::fs::remove_dir_all(&tmp);
     let adopted = match opts.checkpoint_every {
-        Some(_) => adopt_interrupted(cache, &key, &tmp),
+        Some(_) => adopt_interrupted(cache, &key, &tmp, opts.adopt_any_host),
         None => None,
     };
     if let (Some(from), Some(n)) = (&adopted, opts.notice) {
@@ -180,6 +187,17 @@ pub fn run_task(
         }
     }
     let _ = std::fs::remove_dir_all(&tmp);
+    // where a Slurm job ran it (the element's id and the node)
+    let slurm = std::env::var("SLURM_JOB_ID").ok().map(|job| {
+        let element = match (
+            std::env::var("SLURM_ARRAY_JOB_ID"),
+            std::env::var("SLURM_ARRAY_TASK_ID"),
+        ) {
+            (Ok(a), Ok(i)) => format!("{a}_{i}"),
+            _ => job.clone(),
+        };
+        json!({"job": element, "job_id": job, "node": std::env::var("SLURMD_NODENAME").ok()})
+    });
     let record = json!({
         "id": task.id,
         "stage": task.stage_name,
@@ -194,6 +212,7 @@ pub fn run_task(
             "host": hostname(),
             "git_commit": opts.git_commit,
             "tool_version": env!("CARGO_PKG_VERSION"),
+            "slurm": slurm,
         },
     });
     if opts.commit {

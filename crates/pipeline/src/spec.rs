@@ -67,6 +67,8 @@ pub struct PipelineSpec {
     pub profiles: Vec<String>,
     pub default_profile: String,
     pub report: Option<PathBuf>,
+    /// The `executor:` block (how `--executor slurm` submits).
+    pub executor: crate::slurm::ExecutorConfig,
 }
 
 /// Spec errors: every problem of every file.
@@ -167,7 +169,9 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
     ];
     let mut default_profile = "quick".to_string();
     let mut report = None;
+    let mut executor_node = None;
     if let Some(mut m) = Map::open(&doc, "", &mut p) {
+        executor_node = m.get("executor");
         if let Some(n) = m.get("profiles") {
             match n.as_seq() {
                 Some(items) => {
@@ -238,6 +242,18 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
         }
         m.finish(&mut p);
     }
+    let executor = match executor_node {
+        Some(n) => {
+            let mut kinds: Vec<&str> = experiments
+                .iter()
+                .flat_map(|e| e.stages.iter().map(String::as_str))
+                .collect();
+            kinds.sort();
+            kinds.dedup();
+            crate::slurm::config::parse(n, &kinds, &mut p)
+        }
+        None => Default::default(),
+    };
     let mut names: BTreeMap<String, PathBuf> = BTreeMap::new();
     for e in &experiments {
         if let Some(prev) = names.insert(e.name.clone(), e.file.clone()) {
@@ -267,6 +283,7 @@ pub fn load(file: &Path, studies: &[Box<dyn Study>]) -> Result<PipelineSpec, Spe
         profiles,
         default_profile,
         report,
+        executor,
     })
 }
 

@@ -59,6 +59,34 @@ enum Cmd {
         /// resumes interrupted simulations from their checkpoints.
         #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
         checkpoint_every: Option<std::time::Duration>,
+        /// Where tasks run: `local` (this machine) or `slurm` (one job per
+        /// task through sbatch, job arrays per stage kind, against this
+        /// store on a shared file system; configured by the `executor:`
+        /// block of the pipeline file).
+        #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
+        executor: String,
+    },
+    /// Run one task of a batch the Slurm executor submitted (what its jobs
+    /// run): the task's key is recomputed from the store and must be the one
+    /// it was submitted with; outputs and record go into the store, the
+    /// submitting `repro run` publishes them.
+    RunTask {
+        pipeline: PathBuf,
+        #[arg(long)]
+        profile: Option<String>,
+        /// The batch's task list (one `id<TAB>key` per line).
+        #[arg(long)]
+        tasks: PathBuf,
+        /// Which line of the list (Slurm's array index).
+        #[arg(long)]
+        index: usize,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Run even when the store holds the task's record.
+        #[arg(long)]
+        force: bool,
+        #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+        checkpoint_every: Option<std::time::Duration>,
     },
     /// State of every task: fresh, stale, missing or failed, with the reason.
     Status {
@@ -242,7 +270,10 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    if matches!(cli.cmd, Cmd::Run { .. } | Cmd::Sim { .. }) {
+    if matches!(
+        cli.cmd,
+        Cmd::Run { .. } | Cmd::Sim { .. } | Cmd::RunTask { .. }
+    ) {
         stop_on_signals();
     }
     let r: Result<i32> = match cli.cmd {
@@ -265,6 +296,7 @@ fn main() {
             force,
             dry_run,
             checkpoint_every,
+            executor,
         } => pipe::run(
             &pipeline,
             profile,
@@ -273,6 +305,24 @@ fn main() {
             keep_going,
             force,
             dry_run,
+            checkpoint_every,
+            &executor,
+        ),
+        Cmd::RunTask {
+            pipeline,
+            profile,
+            tasks,
+            index,
+            threads,
+            force,
+            checkpoint_every,
+        } => pipe::run_task(
+            &pipeline,
+            profile,
+            &tasks,
+            index,
+            threads,
+            force,
             checkpoint_every,
         ),
         Cmd::Status {

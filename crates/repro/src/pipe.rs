@@ -245,6 +245,7 @@ pub fn run(
     force: bool,
     dry_run: bool,
     checkpoint_every: Option<std::time::Duration>,
+    executor: &str,
 ) -> Result<i32> {
     if let Some(Err(e)) = jobs.map(crate::check_threads) {
         eprintln!("error: -j/--jobs {e}");
@@ -260,8 +261,96 @@ pub fn run(
             only,
             (keep_going, force, dry_run),
             checkpoint_every,
+            executor == "slurm",
         )
     })
+}
+
+/// `repro run-task`: line `index` of a submitted batch's task list, run
+/// against the store without its lock (the submitting head holds it). Exit
+/// 0 when the task's record is in the store, 1 when it failed (the error is
+/// also written where the head reads it), 2 for a bad list or index.
+pub fn run_task(
+    file: &Path,
+    profile: Option<String>,
+    tasks: &Path,
+    index: usize,
+    threads: usize,
+    force: bool,
+    checkpoint_every: Option<std::time::Duration>,
+) -> Result<i32> {
+    if let Err(e) = crate::check_threads(threads) {
+        eprintln!("error: --threads {e}");
+        return Ok(2);
+    }
+    let list = std::fs::read_to_string(tasks)
+        .with_context(|| format!("reading the task list {}", tasks.display()))?;
+    let Some((id, key)) = list.lines().nth(index).and_then(|l| l.split_once('\t')) else {
+        eprintln!(
+            "error: {}: no task at index {index} ({} line(s))",
+            tasks.display(),
+            list.lines().count()
+        );
+        return Ok(2);
+    };
+    let (id, key) = (id.to_string(), key.trim().to_string());
+    let checkpoint_every = pipeline::checkpoint::interval(checkpoint_every);
+    with_plan(file, profile, |_, plan, cache| {
+        eprintln!(
+            "run-task {id} (key {key}, {threads} thread(s), host {}{})",
+            pipeline::cache::hostname(),
+            std::env::var("SLURMD_NODENAME")
+                .map(|n| format!(", node {n}"))
+                .unwrap_or_default()
+        );
+        let commit = pipeline::exec::git_commit(&plan_root(file));
+        let last = Mutex::new(-1i64);
+        let progress = |f: f64| {
+            // a plain line per 10 % into the job's log
+            let d = (f * 10.0).floor() as i64;
+            let mut g = last.lock().unwrap();
+            if d > *g {
+                *g = d;
+                eprintln!("progress {id} {}%", d * 10);
+            }
+        };
+        let notice = |m: &str| eprintln!("notice {m}");
+        let opts = pipeline::runner::RunTask {
+            threads,
+            progress: &progress,
+            git_commit: commit.as_deref(),
+            commit: true,
+            notice: Some(&notice),
+            checkpoint_every: Some(checkpoint_every),
+            // the submitting head holds the store's lock and never has two
+            // live jobs for one key: another host's directory of this key
+            // is a job that died (a time-out, a preemption)
+            adopt_any_host: true,
+        };
+        match pipeline::slurm::run_submitted(plan, cache, &id, &key, force, &opts) {
+            Ok(pipeline::slurm::NodeRun::Ran) => {
+                eprintln!("done {id}");
+                Ok(0)
+            }
+            Ok(pipeline::slurm::NodeRun::Stored) => {
+                eprintln!("done {id} (its record was already in the store)");
+                Ok(0)
+            }
+            Err(e) => {
+                let _ = std::fs::write(cache.failed_path(&key), format!("{e}\n"));
+                eprintln!("FAILED {id}: {e}");
+                Ok(1)
+            }
+        }
+    })
+}
+
+/// The workspace of a pipeline file.
+fn plan_root(file: &Path) -> PathBuf {
+    match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -273,6 +362,7 @@ fn run_plan(
     only: Option<String>,
     (keep_going, force, dry_run): (bool, bool, bool),
     checkpoint_every: Option<std::time::Duration>,
+    slurm: bool,
 ) -> Result<i32> {
     let profile = &plan.profile;
     let sel = match pipeline::exec::selection(plan, only.as_deref()) {
@@ -342,11 +432,46 @@ fn run_plan(
         checkpoint_every,
     };
     let progress = Progress::new(plan.tasks.len());
-    eprintln!(
-        "profile {profile}: {} tasks, {jobs} threads",
-        plan.tasks.len()
-    );
-    let summary = LocalExecutor.execute(plan, cache, &l.spec.root, &opts, &progress);
+    let summary = if slurm {
+        let config = l.spec.executor.slurm.clone().unwrap_or_default();
+        let repro = match &config.repro {
+            Some(r) => PathBuf::from(r),
+            None => std::env::current_exe().context("the path of this repro binary")?,
+        };
+        // the jobs start in the workspace and read the pipeline from there
+        let root = std::fs::canonicalize(&l.spec.root)
+            .with_context(|| format!("the workspace {}", l.spec.root.display()))?;
+        let pipeline = std::fs::canonicalize(&l.spec.file)
+            .with_context(|| format!("the pipeline {}", l.spec.file.display()))?;
+        let rate = engine_rate(plan, cache).0;
+        let estimate = |t: &pipeline::Task| t.stage.particle_steps(&t.params).map(|c| c / rate);
+        eprintln!(
+            "profile {profile}: {} tasks, executor slurm (store {})",
+            plan.tasks.len(),
+            cache.dir.display()
+        );
+        let ex = pipeline::slurm::SlurmExecutor {
+            config,
+            pipeline,
+            repro,
+            estimate_seconds: &estimate,
+            cli: Default::default(),
+        };
+        ex.execute(plan, cache, &root, &opts, &progress)
+    } else {
+        eprintln!(
+            "profile {profile}: {} tasks, {jobs} threads",
+            plan.tasks.len()
+        );
+        let live = pipeline::slurm::live_jobs(cache);
+        if !live.is_empty() {
+            eprintln!(
+                "note: {} Slurm job(s) of an earlier `--executor slurm` run are still queued or running (see `repro status`); a task one of them runs also runs here, to the same bytes",
+                live.len()
+            );
+        }
+        LocalExecutor.execute(plan, cache, &l.spec.root, &opts, &progress)
+    };
     if let Some(o) = &progress.overall {
         o.finish_and_clear();
     }
@@ -373,14 +498,18 @@ fn run_plan(
 }
 
 /// The engine speed for estimates: particle-steps per wall second of the
-/// simulations this store holds for the plan (their estimate over their
-/// measured wall time), else the figure measured in BENCHMARKS.md.
+/// simulations this store holds for the plan with the plan's parameters
+/// (their estimate over their measured wall time; a run of the same task
+/// under another profile is left out, its cost is another), else the figure
+/// measured in BENCHMARKS.md.
 fn engine_rate(plan: &pipeline::Plan, cache: &Cache) -> (f64, String) {
     let (mut steps, mut wall) = (0.0, 0.0);
     for t in &plan.tasks {
         if let Some(c) = t.stage.particle_steps(&t.params) {
+            let params = pipeline::KeyParts::of(t, Default::default()).params;
             if let Some(w) = cache
                 .last(&t.id)
+                .filter(|r| r.parts.params == params)
                 .and_then(|r| r.provenance["wall_seconds"].as_f64())
                 .filter(|w| *w > 0.0)
             {
@@ -421,13 +550,38 @@ pub fn status(file: &Path, profile: Option<String>, json: bool) -> Result<i32> {
 
 fn status_of(plan: &pipeline::Plan, cache: &Cache, json: bool) -> Result<i32> {
     let st = pipeline::status(plan, cache);
+    // tasks with a job of a Slurm run that is queued or running
+    let jobs = pipeline::slurm::live_jobs(cache);
+    let job_of = |s: &pipeline::TaskStatus| {
+        s.key
+            .as_ref()
+            .filter(|_| s.state != State::Fresh)
+            .and_then(|k| jobs.get(k))
+    };
     if json {
-        let v: Vec<serde_json::Value> = st.iter().map(|s| serde_json::json!({"id": s.id, "stage": s.stage, "state": s.state.as_str(), "reason": s.reason, "key": s.key})).collect();
+        let v: Vec<serde_json::Value> = st
+            .iter()
+            .map(|s| {
+                let mut v = serde_json::json!({"id": s.id, "stage": s.stage, "state": s.state.as_str(), "reason": s.reason, "key": s.key});
+                if let Some((id, state, node)) = job_of(s) {
+                    v["slurm"] = serde_json::json!({"job": id, "state": state, "node": node});
+                }
+                v
+            })
+            .collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         for s in &st {
+            let slurm = job_of(s).map_or(String::new(), |(id, state, node)| {
+                let on = if node.is_empty() {
+                    String::new()
+                } else {
+                    format!(" on {node}")
+                };
+                format!("  [slurm job {id} {state}{on}]")
+            });
             println!(
-                "{:8} {}{}",
+                "{:8} {}{}{slurm}",
                 s.state.as_str(),
                 s.id,
                 if s.reason.is_empty() {

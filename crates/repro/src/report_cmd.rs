@@ -118,6 +118,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         cached,
         &pipeline::runner::RunTask {
             checkpoint_every: None,
+            adopt_any_host: false,
             threads: 1,
             progress: &|_| {},
             git_commit: commit.as_deref(),
