@@ -559,6 +559,51 @@ pub fn run_and_publish(
     Ok((run.outputs, true, published))
 }
 
+/// The part of the plan a run executes: the tasks selected by `--only`
+/// (with what they need), the ones the pattern names (for `--force`), and
+/// the selected dependency graph (each task's selected dependants and how
+/// many selected dependencies it waits for). Shared by the executors.
+pub(crate) struct Selected {
+    pub sel: Vec<bool>,
+    pub hit: Option<Vec<bool>>,
+    pub dependents: Vec<Vec<usize>>,
+    pub remaining: Vec<usize>,
+}
+
+impl Selected {
+    pub fn of(plan: &Plan, opts: &RunOptions) -> Selected {
+        let n = plan.tasks.len();
+        // the CLI checks the pattern first (an empty selection is an input error)
+        let sel = selection(plan, opts.only.as_deref()).unwrap_or_else(|_| vec![false; n]);
+        let hit = opts.only.as_deref().map(|p| matching(plan, p));
+        let mut dependents: Vec<Vec<usize>> = vec![vec![]; n];
+        let mut remaining = vec![0usize; n];
+        for (k, t) in plan.tasks.iter().enumerate() {
+            if !sel[k] {
+                continue;
+            }
+            // the finale waits for the selected tasks it follows only
+            for &d in t.deps.iter().filter(|&&d| sel[d]) {
+                remaining[k] += 1;
+                dependents[d].push(k);
+            }
+        }
+        Selected {
+            sel,
+            hit,
+            dependents,
+            remaining,
+        }
+    }
+
+    /// Selected tasks that wait for nothing.
+    pub fn ready(&self) -> std::collections::BTreeSet<usize> {
+        (0..self.sel.len())
+            .filter(|&k| self.sel[k] && self.remaining[k] == 0)
+            .collect()
+    }
+}
+
 /// Runs tasks on this machine, several at a time within the thread budget.
 pub struct LocalExecutor;
 
@@ -580,22 +625,15 @@ impl Executor for LocalExecutor {
     ) -> RunSummary {
         let n = plan.tasks.len();
         let jobs = opts.jobs.max(1);
-        // the CLI checks the pattern first (an empty selection is an input error)
-        let sel = selection(plan, opts.only.as_deref()).unwrap_or_else(|_| vec![false; n]);
-        let hit = opts.only.as_deref().map(|p| matching(plan, p));
+        let graph = Selected::of(plan, opts);
+        let ready = graph.ready();
+        let Selected {
+            sel,
+            hit,
+            dependents,
+            remaining,
+        } = graph;
         let commit = git_commit(root);
-        let mut dependents: Vec<Vec<usize>> = vec![vec![]; n];
-        let mut remaining = vec![0usize; n];
-        for (k, t) in plan.tasks.iter().enumerate() {
-            if !sel[k] {
-                continue;
-            }
-            // the finale waits for the selected tasks it follows only
-            for &d in t.deps.iter().filter(|&&d| sel[d]) {
-                remaining[k] += 1;
-                dependents[d].push(k);
-            }
-        }
         struct Shared {
             slots: Vec<Slot>,
             remaining: Vec<usize>,
@@ -610,7 +648,6 @@ impl Executor for LocalExecutor {
             /// when it is re-queued).
             was_cached: Vec<bool>,
         }
-        let ready = (0..n).filter(|&k| sel[k] && remaining[k] == 0).collect();
         let shared = Mutex::new(Shared {
             slots: (0..n).map(|_| Slot::Waiting).collect(),
             remaining,

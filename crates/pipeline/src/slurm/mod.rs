@@ -40,8 +40,8 @@ pub use config::{ExecutorConfig, SlurmConfig, StageResources};
 use crate::cache::{Cache, KeyParts, write_atomic_unique};
 use crate::error::PipelineError;
 use crate::exec::{
-    Observer, Outcome, RunOptions, RunSummary, finale_inputs, forced, git_commit, input_hashes,
-    key_inputs, matching, publish, run_and_publish, selection,
+    Observer, Outcome, RunOptions, RunSummary, Selected, finale_inputs, forced, git_commit,
+    input_hashes, key_inputs, publish, run_and_publish,
 };
 use crate::plan::{Plan, Task};
 use crate::runner::{RunTask, run_task};
@@ -405,6 +405,20 @@ impl Head<'_, '_, '_> {
         self.settle(k, Some(outputs));
     }
 
+    /// The store's record of task `k` under `key`, unless it is forced to run.
+    fn stored(
+        &self,
+        hit: &Option<Vec<bool>>,
+        k: usize,
+        key: &str,
+    ) -> Option<crate::cache::TaskRecord> {
+        if forced(self.opts, hit, k) {
+            None
+        } else {
+            self.cache.record(key)
+        }
+    }
+
     fn outputs(&self, d: usize) -> Option<&BTreeMap<String, String>> {
         match &self.slots[d] {
             Slot::Done(o) => Some(o),
@@ -433,12 +447,7 @@ impl Head<'_, '_, '_> {
             let (ins, _) = input_hashes(t, plan, |d| self.outputs(d)).unwrap_or_default();
             let parts = KeyParts::of(t, ins);
             let key = parts.key();
-            let record = if forced(self.opts, hit, k) {
-                None
-            } else {
-                self.cache.record(&key)
-            };
-            if let Some(rec) = record {
+            if let Some(rec) = self.stored(hit, k, &key) {
                 match publish(plan, k, &rec, self.cache, self.root, false) {
                     Ok(p) => self.done(k, rec.outputs, false, p),
                     Err(e) => self.fail(
@@ -471,11 +480,7 @@ impl Head<'_, '_, '_> {
         let (ins, inputs) = finale_inputs(t, self.plan, self.root);
         let parts = KeyParts::of(t, ins);
         let key = parts.key();
-        let record = if forced(self.opts, hit, k) {
-            None
-        } else {
-            self.cache.record(&key)
-        };
+        let record = self.stored(hit, k, &key);
         if record.is_none() {
             self.obs.started(&t.id, 1);
         }
@@ -776,20 +781,14 @@ impl crate::exec::Executor for SlurmExecutor<'_> {
         obs: &dyn Observer,
     ) -> RunSummary {
         let n = plan.tasks.len();
-        let sel = selection(plan, opts.only.as_deref()).unwrap_or_else(|_| vec![false; n]);
-        let hit = opts.only.as_deref().map(|p| matching(plan, p));
-        let mut dependents: Vec<Vec<usize>> = vec![vec![]; n];
-        let mut remaining = vec![0usize; n];
-        for (k, t) in plan.tasks.iter().enumerate() {
-            if !sel[k] {
-                continue;
-            }
-            for &d in t.deps.iter().filter(|&&d| sel[d]) {
-                remaining[k] += 1;
-                dependents[d].push(k);
-            }
-        }
-        let ready = (0..n).filter(|&k| sel[k] && remaining[k] == 0).collect();
+        let graph = Selected::of(plan, opts);
+        let ready = graph.ready();
+        let Selected {
+            sel,
+            hit,
+            dependents,
+            remaining,
+        } = graph;
         let mut table = JobTable::load(cache);
         table.prune();
         let mut h = Head {
