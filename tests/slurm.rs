@@ -12,7 +12,9 @@
 //! - a job cancelled with scancel and one past its time limit are reported
 //!   with their states and their dependants are not run; a job that fails
 //!   with exit code 3 is reported with it and its log;
-//! - a job array respects its throttle; Ctrl-C on the head cancels its jobs.
+//! - a job array respects its throttle; Ctrl-C on the head cancels its jobs;
+//! - a simulation cancelled mid-run writes its checkpoint (Slurm's SIGTERM),
+//!   and the task's next job resumes it to the bytes of an uninterrupted run.
 
 mod support;
 
@@ -463,4 +465,115 @@ fn ctrl_c_on_the_head_cancels_its_jobs() {
         !s.is_empty() && s.iter().all(|(_, st, _)| st == "CANCELLED")
     });
     let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_cancelled_simulation_checkpoints_and_its_next_job_resumes_it_to_the_same_bytes() {
+    let _g = CLUSTER.lock().unwrap_or_else(|e| e.into_inner());
+    if !cluster() {
+        return;
+    }
+    // one kiln smoke simulation, long enough to be cancelled mid-rotation
+    let block = "executor:\n  slurm:\n    poll_seconds: [0.5, 1]\n";
+    let task = "kiln/dim=3,R_over_r=8.00,Fr=1.00/simulate";
+    let longer = |d: &Path| {
+        let exp = d.join("experiments/kiln.yaml");
+        let t = std::fs::read_to_string(&exp).unwrap();
+        let i = t.find("  smoke:").unwrap();
+        let (a, b) = t.split_at(i);
+        std::fs::write(
+            &exp,
+            format!(
+                "{a}{}",
+                b.replacen("revolutions: 10", "revolutions: 300", 1)
+            ),
+        )
+        .unwrap();
+    };
+    let d = workspace("resume", &["kiln"], block);
+    longer(&d);
+    let head = spawn(
+        &d,
+        &[
+            "run",
+            "pipeline.yaml",
+            "--executor",
+            "slurm",
+            "--only",
+            task,
+        ],
+    );
+    let log = || {
+        std::fs::read_dir(d.join(".repro/slurm/logs"))
+            .ok()
+            .and_then(|mut r| r.next())
+            .and_then(|e| e.ok())
+            .and_then(|e| std::fs::read_to_string(e.path()).ok())
+            .unwrap_or_default()
+    };
+    wait_for("the simulation at 20 %", 120, || log().contains(" 20%"));
+    let job = job_ids(&d)[0].clone();
+    assert!(
+        Command::new("scancel")
+            .arg(format!("{job}_0"))
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = head.wait_with_output().unwrap();
+    let out = text(&o);
+    assert!(
+        out.contains(&format!("slurm job {job}_0 CANCELLED")),
+        "{out}"
+    );
+    assert!(out.contains("interrupted after a checkpoint"), "{out}");
+    assert!(log().contains("FAILED"), "{}", log());
+    // the task's next job resumes from the checkpoint
+    let o = repro(
+        &d,
+        &[
+            "run",
+            "pipeline.yaml",
+            "--executor",
+            "slurm",
+            "--only",
+            task,
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let logs: String = std::fs::read_dir(d.join(".repro/slurm/logs"))
+        .unwrap()
+        .flatten()
+        .map(|e| std::fs::read_to_string(e.path()).unwrap())
+        .collect();
+    assert!(
+        logs.contains("resuming from the checkpoint of an interrupted run"),
+        "{logs}"
+    );
+    // ... to the bytes of a run that was never interrupted (here, 2 threads)
+    let local = workspace("resume-local", &["kiln"], block);
+    longer(&local);
+    let o = repro(&local, &["run", "pipeline.yaml", "--only", task]);
+    assert!(o.status.success(), "{}", text(&o));
+    let outputs = |d: &Path| {
+        let o = repro(d, &["status", "--format", "json"]);
+        let st: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let t = st
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["id"] == task)
+            .unwrap()
+            .clone();
+        assert_eq!(t["state"], "fresh", "{t}");
+        let key = t["key"].as_str().unwrap().to_string();
+        let rec: Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(format!(".repro/tasks/{key}.json"))).unwrap(),
+        )
+        .unwrap();
+        (key, rec["outputs"].clone())
+    };
+    assert_eq!(outputs(&d), outputs(&local));
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&local);
 }
