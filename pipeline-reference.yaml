@@ -1,5 +1,5 @@
 # The kiln's paper-scale reference cell (issue #10), apart from the main job:
-#   repro run pipeline-reference.yaml     (≈ 2×10¹⁰ particle-steps; --dry-run estimates it)
+#   repro run pipeline-reference.yaml     (≈ 10¹¹ particle-steps; --dry-run estimates it)
 # Its report goes to report-reference/.
 experiments:
   - experiments/kiln_reference.yaml

@@ -330,3 +330,89 @@ mod tests {
         assert!(decreasing(&[3.0, 3.5, 1.0], 1));
     }
 }
+
+/// Whether a run is the paper's Fr = 1, J = 30 % 3D cell at full scale
+/// (R/r̄ = 40, at least 40 revolutions), which the paper's numbers describe.
+fn paper_scale_cell(r: &Run) -> bool {
+    r.dim == 3
+        && (r.fr - 1.0).abs() < 1e-9
+        && (r.j - 0.3).abs() < 1e-9
+        && r.get(summary::R_OVER_R.name) >= 40.0 - 1e-9
+        && r.get(summary::REVOLUTIONS.name) >= 40.0 - 1e-9
+}
+
+/// The paper-scale cell against the paper's numbers (issue #10): ⟨c⟩ at
+/// n = 40 in the range Fig. 5 prints, D/R² within ×1.5 of 1.4×10⁻³ (A.6),
+/// S inside the paper's 3D range (Fig. 9) and the regime of Table 1. `None`
+/// when these results hold no such cell (then there is nothing to compare).
+pub(super) fn paper_scale_checks(results: &Results, runs: &[Run]) -> Option<ReportTable> {
+    let cells: Vec<&Run> = runs.iter().filter(|r| paper_scale_cell(r)).collect();
+    if cells.is_empty() {
+        return None;
+    }
+    let series = results.table(&series_all::TABLE).ok();
+    let mut rows = vec![];
+    for r in cells {
+        // ⟨c⟩ at the last recorded n ≤ 40 + ½ (the series is per frame)
+        let c40 = series.as_ref().and_then(|t| {
+            let ks = by_task(t).get(&r.task)?.clone();
+            let (n, c) = (col(t, series::N.name), col(t, series::MEAN_C.name));
+            ks.iter()
+                .copied()
+                .filter(|&k| n[k] <= 40.5)
+                .max_by(|&a, &b| n[a].total_cmp(&n[b]))
+                .filter(|&k| (n[k] - 40.0).abs() < 0.5)
+                .map(|k| c[k])
+        });
+        let (lo, hi) = (
+            0.25 - super::paper::MEAN_C_FALL_BY_N40[1].0,
+            0.25 - super::paper::MEAN_C_FALL_BY_N40[0].0,
+        );
+        let mut row = |what: String, ours: String, paper: String, ok: Option<bool>| {
+            rows.push(vec![what, ours, paper, crate::verdict(ok)]);
+        };
+        row(
+            "⟨c⟩ at n = 40 (Fig. 5)".into(),
+            c40.map_or("–".into(), |c| sig(c, 4)),
+            format!("{lo:.3}–{hi:.3}"),
+            c40.map(|c| (lo - 1e-12..=hi + 1e-12).contains(&c)),
+        );
+        let d = r.get(summary::D_OVER_R2.name);
+        let d7 = r.get(summary::D_OVER_R2_EQ7.name);
+        let paper_d = 1.4e-3;
+        row(
+            "D/R² (eq. 8; eq. 7 beside it), 1/rev (A.6)".into(),
+            format!(
+                "{} (eq. 7: {}); ×{:.2} the paper's",
+                sig(d, 3),
+                sig(d7, 3),
+                d / paper_d
+            ),
+            "1.4×10⁻³, within ×1.5".into(),
+            d.is_finite()
+                .then(|| d / paper_d <= 1.5 && paper_d / d <= 1.5),
+        );
+        let s = r.get(summary::S.name);
+        let top = super::paper::s_axis_top(3);
+        row(
+            "S, 1/rev (Fig. 9)".into(),
+            sig(s, 3),
+            format!("(0, {top}]"),
+            s.is_finite().then(|| s > 0.0 && s <= top),
+        );
+        let paper_regime = super::paper::paper_regime(3, r.j, r.fr);
+        row(
+            "regime (Table 1)".into(),
+            r.regime.clone(),
+            paper_regime.unwrap_or("–").to_string(),
+            paper_regime.map(|p| super::paper::regimes_agree(&r.regime, p)),
+        );
+    }
+    Some(ReportTable {
+        id: "kiln-paper-scale".into(),
+        caption: "The paper-scale cell (3D, Fr = 1, J = 30 %, R/r̄ = 40, 40 revolutions) against the paper's numbers (issue #10); the CHOICE values behind it are listed with this section".into(),
+        header: ["quantity", "ours", "paper", "agrees"].map(String::from).to_vec(),
+        rows,
+        note: None,
+    })
+}

@@ -167,6 +167,9 @@ pub(crate) fn section(input: &SectionInput) -> Section {
     }
     let (checks, notes) = checks::trend_checks(results, &runs);
     s.blocks.push(Block::Table(checks));
+    if let Some(t) = checks::paper_scale_checks(results, &runs) {
+        s.blocks.push(Block::Table(t));
+    }
     s.blocks.extend(notes.into_iter().map(Block::Text));
     // figure ids are file names: prefixed by the experiment when it is not `kiln`
     if input.experiment != "kiln" {
