@@ -523,8 +523,8 @@ impl Head<'_, '_, '_> {
         self.logs().join("%A_%a.log")
     }
 
-    fn log_of(&self, batch: &Batch, i: usize) -> PathBuf {
-        match &batch.job {
+    fn log_of(&self, job: &Option<String>, i: usize) -> PathBuf {
+        match job {
             Some(j) => self.logs().join(format!("{j}_{i}.log")),
             None => self.logs(),
         }
@@ -683,25 +683,28 @@ impl Head<'_, '_, '_> {
                 continue;
             };
             let (name, i) = (name.clone(), *i);
-            let Some(batch) = self.table.batches.iter().find(|b| b.name == name).cloned() else {
+            // (the entry, not its whole batch: arrays hold up to 1,000 tasks)
+            let Some(batch) = self.table.batches.iter().find(|b| b.name == name) else {
                 continue;
             };
-            let e = &batch.tasks[i];
+            let e = batch.tasks[i].clone();
+            let (stage, job) = (batch.stage.clone(), batch.job.clone());
+            let e = &e;
             if e.state == "RUNNING" && self.started.insert(k) {
-                let cpus = self.ex.config.resources(&batch.stage).cpus.unwrap_or(1);
+                let cpus = self.ex.config.resources(&stage).cpus.unwrap_or(1);
                 self.obs.started(&self.plan.tasks[k].id, cpus as usize);
             }
             if !is_final(&e.state) {
                 continue;
             }
-            let id = batch.element(i).unwrap_or(name);
+            let id = job.as_ref().map_or(name, |j| format!("{j}_{i}"));
             let record = (e.state == "COMPLETED")
                 .then(|| self.cache.record(&e.key))
                 .flatten();
             if let Some(rec) = record {
                 match publish(self.plan, k, &rec, self.cache, self.root, true) {
                     Ok(p) => self.done(k, rec.outputs, true, p),
-                    Err(err) => self.fail(k, format!("publishing: {err}"), self.log_of(&batch, i)),
+                    Err(err) => self.fail(k, format!("publishing: {err}"), self.log_of(&job, i)),
                 }
                 continue;
             }
@@ -736,7 +739,7 @@ impl Head<'_, '_, '_> {
             if let Some(t) = told {
                 msg.push_str(&format!(": {t}"));
             }
-            let log = self.log_of(&batch, i);
+            let log = self.log_of(&job, i);
             self.fail(k, msg, log);
         }
     }
