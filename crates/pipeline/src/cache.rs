@@ -7,6 +7,21 @@
 //! whose record exists finished completely. `last/<H(id)>.json` keeps the most
 //! recent record of every task id, which is what `status` and `explain`
 //! compare against to say *why* a task is stale.
+//!
+//! **Record index** (`index/records`, a derived cache, never the truth). A
+//! no-op run of 100,000 tasks spent half its time opening, reading and
+//! parsing 100,000 record files and stat-ing their objects. The index lists
+//! key → outputs for every record a run read, with the modification times of
+//! `tasks/`, `objects/` and every object shard directory ([`DirStamp`]):
+//! adding, replacing or removing any record or object changes one of them.
+//! A later run trusts an entry only while every one of those times is the
+//! same as when the index was written; otherwise it reads the record files
+//! as before. The index is written only by a run (holding the store's lock)
+//! during which none of the times changed, and which found them at least
+//! [`QUIET`] old when it opened the store: a change in the same clock tick
+//! as the stamp (coarse file-system timestamps) cannot hide behind it. So
+//! after a run that ran tasks, the next no-op run reads the records and
+//! writes the index, and the ones after it read the index.
 
 use crate::plan::Task;
 use serde_json::{Value, json};
@@ -226,6 +241,129 @@ impl TaskRecord {
 /// The `.repro/` directory.
 pub struct Cache {
     pub dir: PathBuf,
+    /// The directories' times when the store was opened, and whether they
+    /// were [`QUIET`] old then.
+    opened: Option<(DirStamp, bool)>,
+    index: std::sync::OnceLock<Option<RecordIndex>>,
+    /// Records read through [`Cache::record`] in this process (key → outputs).
+    seen: std::sync::Mutex<BTreeMap<String, BTreeMap<String, String>>>,
+    /// Keys whose record this process wrote: their files, not the index, say
+    /// what they hold.
+    committed: std::sync::Mutex<std::collections::BTreeSet<String>>,
+    /// Set when this process drops records (a corrupt object): the index is
+    /// then not consulted any more (the files are).
+    index_off: std::sync::atomic::AtomicBool,
+}
+
+/// How old the store's directories must be, when a run opens the store, for
+/// that run to write the record index (coarse file-system clocks tick in
+/// milliseconds; a second is far beyond any of them).
+pub const QUIET: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// Modification times (ns since the epoch) of `tasks/`, `objects/` and each
+/// object shard, by name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DirStamp(Vec<(String, u128)>);
+
+impl DirStamp {
+    fn of(dir: &Path) -> Option<DirStamp> {
+        let mtime = |p: &Path| -> Option<u128> {
+            let t = std::fs::metadata(p).ok()?.modified().ok()?;
+            Some(t.duration_since(std::time::UNIX_EPOCH).ok()?.as_nanos())
+        };
+        let mut v = vec![
+            ("tasks".to_string(), mtime(&dir.join("tasks"))?),
+            ("objects".to_string(), mtime(&dir.join("objects"))?),
+        ];
+        let mut shards: Vec<(String, PathBuf)> = std::fs::read_dir(dir.join("objects"))
+            .ok()?
+            .flatten()
+            .map(|e| {
+                (
+                    format!("objects/{}", e.file_name().to_string_lossy()),
+                    e.path(),
+                )
+            })
+            .collect();
+        shards.sort();
+        for (name, path) in shards {
+            v.push((name, mtime(&path)?));
+        }
+        Some(DirStamp(v))
+    }
+    fn newest(&self) -> u128 {
+        self.0.iter().map(|e| e.1).max().unwrap_or(0)
+    }
+    fn text(&self) -> String {
+        let parts: Vec<String> = self.0.iter().map(|(n, t)| format!("{n}:{t}")).collect();
+        parts.join(" ")
+    }
+    fn parse(text: &str) -> Option<DirStamp> {
+        text.split(' ')
+            .map(|p| {
+                let (n, t) = p.rsplit_once(':')?;
+                Some((n.to_string(), t.parse().ok()?))
+            })
+            .collect::<Option<Vec<_>>>()
+            .map(DirStamp)
+    }
+}
+
+const INDEX_MAGIC: &str = "repro-record-index 1";
+
+/// The record index as read: key → outputs.
+struct RecordIndex(std::collections::HashMap<String, BTreeMap<String, String>>);
+
+impl RecordIndex {
+    /// The entries of `text` if its stamp is `stamp`; `None` for another
+    /// stamp or any line that is not an entry.
+    fn parse(text: &str, stamp: &DirStamp) -> Option<RecordIndex> {
+        let mut lines = text.lines();
+        if lines.next()? != INDEX_MAGIC {
+            return None;
+        }
+        let st = DirStamp::parse(lines.next()?.strip_prefix("stamp ")?)?;
+        if st != *stamp {
+            return None;
+        }
+        let hex = |h: &str| h.len() >= 2 && h.bytes().all(|b| b.is_ascii_hexdigit());
+        let mut map = std::collections::HashMap::new();
+        for line in lines {
+            let mut f = line.split(' ');
+            let key = f.next().filter(|k| hex(k))?;
+            let mut outputs = BTreeMap::new();
+            for o in f {
+                let (name, h) = o
+                    .rsplit_once('=')
+                    .filter(|(n, h)| !n.is_empty() && hex(h))?;
+                outputs.insert(name.to_string(), h.to_string());
+            }
+            map.insert(key.to_string(), outputs);
+        }
+        Some(RecordIndex(map))
+    }
+}
+
+/// What the store holds for a key, as cheaply as it can say: the record, or
+/// (from the record index) only its outputs.
+pub enum Stored {
+    Record(TaskRecord),
+    Outputs(BTreeMap<String, String>),
+}
+
+impl Stored {
+    pub fn outputs(&self) -> &BTreeMap<String, String> {
+        match self {
+            Stored::Record(r) => &r.outputs,
+            Stored::Outputs(o) => o,
+        }
+    }
+    pub fn into_outputs(self) -> BTreeMap<String, String> {
+        match self {
+            Stored::Record(r) => r.outputs,
+            Stored::Outputs(o) => o,
+        }
+    }
 }
 
 impl Cache {
@@ -234,7 +372,100 @@ impl Cache {
         for sub in ["objects", "tasks", "last", "failed", "tmp"] {
             std::fs::create_dir_all(dir.join(sub))?;
         }
-        Ok(Cache { dir })
+        let stamp = DirStamp::of(&dir);
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let opened = stamp.map(|s| {
+            let quiet = s.newest() + QUIET.as_nanos() <= now;
+            (s, quiet)
+        });
+        Ok(Cache {
+            dir,
+            opened,
+            index: std::sync::OnceLock::new(),
+            seen: Default::default(),
+            committed: Default::default(),
+            index_off: Default::default(),
+        })
+    }
+
+    fn index_path(&self) -> PathBuf {
+        self.dir.join("index").join("records")
+    }
+
+    fn index(&self) -> Option<&RecordIndex> {
+        use std::sync::atomic::Ordering;
+        if self.index_off.load(Ordering::Relaxed) {
+            return None;
+        }
+        self.index
+            .get_or_init(|| {
+                let (stamp, _) = self.opened.as_ref()?;
+                let text = std::fs::read_to_string(self.index_path()).ok()?;
+                RecordIndex::parse(&text, stamp)
+            })
+            .as_ref()
+    }
+
+    /// The outputs of the completed task with this key: from the record
+    /// index while it holds (see the module docs), else from its record
+    /// ([`Cache::record`]).
+    pub fn stored(&self, key: &str) -> Option<Stored> {
+        if let Some(o) = self.index().and_then(|i| i.0.get(key)) {
+            if !self.committed.lock().unwrap().contains(key) {
+                return Some(Stored::Outputs(o.clone()));
+            }
+        }
+        self.record(key).map(Stored::Record)
+    }
+
+    /// Write the record index: the entries that still hold and every record
+    /// this process read, if the store did not change while it was open and
+    /// was quiet when opened (module docs). Call it holding the store's
+    /// lock, at the end of a run. Returns whether it wrote.
+    pub fn save_index(&self) -> bool {
+        use std::sync::atomic::Ordering;
+        let Some((stamp, true)) = &self.opened else {
+            return false;
+        };
+        if self.index_off.load(Ordering::Relaxed)
+            || !self.committed.lock().unwrap().is_empty()
+            || DirStamp::of(&self.dir).as_ref() != Some(stamp)
+        {
+            return false;
+        }
+        let seen = self.seen.lock().unwrap();
+        let old = self.index();
+        if seen.is_empty() || old.is_some_and(|i| seen.keys().all(|k| i.0.contains_key(k))) {
+            return false;
+        }
+        let mut all: BTreeMap<&str, &BTreeMap<String, String>> =
+            seen.iter().map(|(k, o)| (k.as_str(), o)).collect();
+        if let Some(i) = old {
+            all.extend(i.0.iter().map(|(k, o)| (k.as_str(), o)));
+        }
+        // names with a space or '=' cannot be written as an entry: no index
+        if all
+            .values()
+            .flat_map(|o| o.keys())
+            .any(|n| n.contains([' ', '=', '\n']))
+        {
+            return false;
+        }
+        let mut text = format!("{INDEX_MAGIC}\nstamp {}\n", stamp.text());
+        for (k, o) in all {
+            text.push_str(k);
+            for (n, h) in o {
+                text.push(' ');
+                text.push_str(n);
+                text.push('=');
+                text.push_str(h);
+            }
+            text.push('\n');
+        }
+        let _ = std::fs::create_dir_all(self.dir.join("index"));
+        write_atomic_unique(&self.index_path(), text.as_bytes()).is_ok()
     }
 
     pub fn object_path(&self, hash: &str) -> PathBuf {
@@ -262,11 +493,16 @@ impl Cache {
         let path = self.record_path(key);
         let text = std::fs::read_to_string(&path).ok()?;
         match TaskRecord::parse(&text) {
-            Ok(r) => r
-                .outputs
-                .values()
-                .all(|h| self.object_path(h).is_file())
-                .then_some(r),
+            Ok(r) => {
+                let ok = r.outputs.values().all(|h| self.object_path(h).is_file());
+                if ok {
+                    self.seen
+                        .lock()
+                        .unwrap()
+                        .insert(key.to_string(), r.outputs.clone());
+                }
+                ok.then_some(r)
+            }
             Err(why) => {
                 eprintln!(
                     "warning: task record {} is corrupt ({why}); treating the task as not run",
@@ -288,6 +524,7 @@ impl Cache {
     /// processes committing at once (jobs on two nodes of a shared store)
     /// never write into each other's temporary file; the rename is atomic.
     pub fn commit(&self, key: &str, id: &str, record: &Value) -> Result<(), store::StoreError> {
+        self.committed.lock().unwrap().insert(key.to_string());
         let bytes = serde_json::to_vec_pretty(record).unwrap_or_default();
         write_atomic_unique(&self.record_path(key), &bytes)?;
         write_atomic_unique(&self.last_path(id), &bytes)?;
@@ -333,6 +570,8 @@ impl Cache {
     /// an output (so its task runs again and makes it anew). Returns the ids
     /// of those tasks.
     pub fn drop_corrupt(&self, hash: &str) -> Vec<String> {
+        self.index_off
+            .store(true, std::sync::atomic::Ordering::Relaxed);
         let _ = std::fs::remove_file(self.object_path(hash));
         let _ = std::fs::remove_file(self.dir.join("verified").join(hash));
         let mut ids = vec![];

@@ -3,7 +3,7 @@
 //! `sbatch --dependency` against a shared store and run them with
 //! `repro run --only <id>` on the nodes).
 
-use crate::cache::{Cache, KeyParts, TaskRecord};
+use crate::cache::{Cache, KeyParts, Stored, TaskRecord};
 use crate::error::PipelineError;
 use crate::plan::{Plan, Task};
 use crate::runner::{RunTask, publish_tree, run_task};
@@ -519,10 +519,22 @@ pub fn run_and_publish(
     inputs: &[Input],
     cache: &Cache,
     root: &Path,
-    cached: Option<TaskRecord>,
+    cached: Option<Stored>,
     opts: &RunTask,
 ) -> Result<(BTreeMap<String, String>, bool, Vec<PathBuf>), PipelineError> {
     let key = parts.key();
+    let task = &plan.tasks[k];
+    let cached = match cached {
+        // only publishing needs the whole record
+        Some(Stored::Outputs(o))
+            if task.stage.scope() != Scope::Finale && task.stage.published().is_empty() =>
+        {
+            return Ok((o, false, vec![]));
+        }
+        Some(Stored::Outputs(_)) => cache.record(&key),
+        Some(Stored::Record(r)) => Some(r),
+        None => None,
+    };
     if let Some(rec) = cached {
         match publish(plan, k, &rec, cache, root, false) {
             Ok(published) => return Ok((rec.outputs, false, published)),
@@ -761,7 +773,7 @@ impl Executor for LocalExecutor {
                         let record = if forced(opts, &hit, k) {
                             None
                         } else {
-                            cache.record(&key)
+                            cache.stored(&key)
                         };
                         // the inputs of a task that runs are read: check their
                         // bytes first; a corrupt one is dropped and its
@@ -815,7 +827,7 @@ impl Executor for LocalExecutor {
                         }
                         let cached = record.is_some();
                         // kept for a failed republish (its dependants still go on)
-                        let outputs = record.as_ref().map(|r| r.outputs.clone());
+                        let outputs = record.as_ref().map(|r| r.outputs().clone());
                         if !cached {
                             obs.started(&t.id, threads);
                         }
@@ -893,6 +905,8 @@ impl Executor for LocalExecutor {
             .count();
         g.summary.skipped += unstarted;
         g.summary.failures.sort();
+        // a run that changed nothing leaves the record index for the next
+        cache.save_index();
         g.summary
     }
 }

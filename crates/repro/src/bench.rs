@@ -23,6 +23,11 @@ pub enum BenchCmd {
         tasks: usize,
         #[arg(long, default_value_t = 5)]
         repeat: usize,
+        /// Build the pipeline in DIR and keep it (and its store) afterwards,
+        /// so that a later run with the same --tasks skips the first fill
+        /// (default: a temporary directory, removed at the end).
+        #[arg(long, value_name = "DIR")]
+        dir: Option<std::path::PathBuf>,
     },
     /// The reference rotating drum of shared/bench (16,000 spheres, Fr = 1),
     /// timed from a settled, rotating state. Prints particle_steps_per_s= and state_hash=.
@@ -95,7 +100,7 @@ impl dem::checkpoint::Checkpointer<dem::Dim3> for BenchCheckpoints {
 
 pub fn run(cmd: BenchCmd) -> Result<i32> {
     match cmd {
-        BenchCmd::Noop { tasks, repeat } => noop(tasks, repeat),
+        BenchCmd::Noop { tasks, repeat, dir } => noop(tasks, repeat, dir),
         BenchCmd::Drum {
             threads,
             steps,
@@ -219,9 +224,13 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
     }
 }
 
-fn noop(tasks: usize, repeat: usize) -> Result<i32> {
-    let dir = std::env::temp_dir().join(format!("repro-noop-{}-{tasks}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+fn noop(tasks: usize, repeat: usize, keep: Option<std::path::PathBuf>) -> Result<i32> {
+    let dir = keep.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("repro-noop-{}-{tasks}", std::process::id()))
+    });
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     std::fs::create_dir_all(dir.join("experiments"))?;
     // 2 tasks per point plus one aggregate
     let points = (tasks.saturating_sub(1) / 2).max(1);
@@ -263,6 +272,8 @@ fn noop(tasks: usize, repeat: usize) -> Result<i32> {
         times[times.len() - 1]
     );
     println!("noop_seconds={:.4}", times[times.len() / 2]);
-    let _ = std::fs::remove_dir_all(&dir);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     Ok(0)
 }

@@ -8,6 +8,12 @@ mod report_cmd;
 mod sim;
 
 use anyhow::Result;
+
+/// mimalloc instead of glibc's malloc: a no-op `repro run` of 100,000 tasks
+/// spent a fifth of its time in malloc/free (BENCHMARKS.md, "No-op run");
+/// the engine's hot loops do not allocate, so results are unaffected.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 

@@ -115,7 +115,7 @@ pub fn run(file: &Path, open: bool) -> Result<i32> {
         &inputs,
         &cache,
         root,
-        cached,
+        cached.map(pipeline::cache::Stored::Record),
         &pipeline::runner::RunTask {
             checkpoint_every: None,
             adopt_any_host: false,

@@ -493,7 +493,7 @@ impl Head<'_, '_, '_> {
             &inputs,
             self.cache,
             self.root,
-            record,
+            record.map(crate::cache::Stored::Record),
             &RunTask {
                 threads: self.opts.jobs.max(1),
                 progress: &progress,
