@@ -447,3 +447,75 @@ fn contradictory_or_negative_stiffness_is_refused() {
         );
     }
 }
+
+/// A one-sphere scenario over the mesh wall `file` (relative to the scenario).
+fn over_mesh(file: &str) -> String {
+    GOOD.replace(
+        "walls: []",
+        &format!("walls:\n  - {{type: mesh, file: {file}, point: [0, 0, 0], friction: 0.3}}"),
+    )
+}
+
+#[test]
+fn bad_mesh_walls_are_named_with_the_file_and_what_is_wrong() {
+    // missing
+    let (code, err) = bad("mesh-missing", &over_mesh("no/such.stl"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("walls[0].file"), "{err}");
+    assert!(
+        err.contains("cannot read") && err.contains("such.stl"),
+        "{err}"
+    );
+    // not an STL
+    let dir = tmp("mesh-garbage");
+    std::fs::write(
+        dir.join("garbage.stl"),
+        "solid x\n  facet normal 0 0 1\n    outer loop\n      vertex 0 0\n",
+    )
+    .unwrap();
+    let file = dir.join("s.yaml");
+    std::fs::write(&file, over_mesh("garbage.stl")).unwrap();
+    let o = sim(&file, &dir.join("out"), 1);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("garbage.stl is not a readable STL file"),
+        "{err}"
+    );
+    // a degenerate triangle (three collinear vertices) beside a good one
+    let dir = tmp("mesh-degenerate");
+    std::fs::write(
+        dir.join("flat.stl"),
+        "solid x
+  facet normal 0 0 1
+    outer loop
+      vertex 0 0 0
+      vertex 1 0 0
+      vertex 0 1 0
+    endloop
+  endfacet
+  facet normal 0 0 1
+    outer loop
+      vertex 0 0 0
+      vertex 1 0 0
+      vertex 2 0 0
+    endloop
+  endfacet
+endsolid x
+",
+    )
+    .unwrap();
+    let file = dir.join("s.yaml");
+    std::fs::write(&file, over_mesh("flat.stl")).unwrap();
+    let o = sim(&file, &dir.join("out"), 1);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("flat.stl: triangle 1 is degenerate"), "{err}");
+    // a mesh in 2D
+    let (code, err) = bad(
+        "mesh-2d",
+        &over_mesh("no/such.stl").replace("dimension: 3", "dimension: 2"),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("a mesh wall needs dimension: 3"), "{err}");
+}

@@ -2,7 +2,8 @@
 //!
 //! Spheres (3D) and disks (2D) from one source, generic over [`math::Dim`];
 //! linear spring–dashpot and Hertz–Mindlin contact laws with tangential
-//! history ([`contact`]); analytic walls behind the [`wall::Wall`] trait;
+//! history ([`contact`]); analytic walls and triangle meshes ([`mesh`]) behind the [`wall::Wall`]
+//! trait;
 //! cell + Verlet neighbour lists ([`neighbor`]); velocity-Verlet integration
 //! and bitwise-deterministic parallel force evaluation ([`world`]); one
 //! driver that runs every simulation and fires observers ([`driver`]); random
@@ -21,6 +22,7 @@ pub mod domain;
 pub mod driver;
 pub mod error;
 pub mod math;
+pub mod mesh;
 pub mod neighbor;
 pub mod packing;
 pub mod reference;
@@ -34,5 +36,6 @@ pub use contact::{ContactOptions, LawKind, Material, PairParams, PairTable, Tang
 pub use domain::{CellControl, Domain, EnergyLedger, PeriodicCell};
 pub use error::DemError;
 pub use math::{Dim, Dim2, Dim3, Vector};
-pub use wall::{Cylinder, Plane, SurfaceMotion, Wall};
+pub use mesh::{MeshError, MeshWall, TriangleMesh};
+pub use wall::{Cylinder, FeatureProbe, Plane, SurfaceMotion, Wall};
 pub use world::{ContactState, MassModel, ParticleInit, ParticleState, World, WorldConfig};

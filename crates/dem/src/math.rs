@@ -135,6 +135,8 @@ pub trait Dim: Copy + Send + Sync + Debug + Default + 'static {
     fn vec_from3(c: [f64; 3]) -> Self::V {
         Self::V::from_fn(|k| c[k])
     }
+    /// A triangle-mesh wall in this dimension (3D only; `None` in 2D).
+    fn mesh_wall(m: crate::mesh::MeshWall) -> Option<Box<dyn crate::wall::Wall<Self>>>;
 }
 
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
@@ -157,6 +159,9 @@ impl Dim for Dim2 {
     fn angular_about(axis: [f64; 3], omega: f64) -> f64 {
         let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
         if n == 0.0 { 0.0 } else { omega * axis[2] / n }
+    }
+    fn mesh_wall(_m: crate::mesh::MeshWall) -> Option<Box<dyn crate::wall::Wall<Self>>> {
+        None
     }
 }
 
@@ -188,6 +193,9 @@ impl Dim for Dim3 {
         } else {
             a * (omega / n)
         }
+    }
+    fn mesh_wall(m: crate::mesh::MeshWall) -> Option<Box<dyn crate::wall::Wall<Self>>> {
+        Some(Box::new(m))
     }
 }
 

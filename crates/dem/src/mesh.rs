@@ -41,7 +41,7 @@
 //! the skin.
 
 use crate::checkpoint::{CheckpointError, Decoder, Encoder};
-use crate::math::{Dim3, Vector};
+use crate::math::Dim3;
 use crate::wall::{FeatureProbe, SurfaceMotion, Wall, WallProbe};
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
@@ -713,7 +713,12 @@ mod tests {
     #[test]
     fn bad_meshes_list_every_problem() {
         let e = TriangleMesh::new(
-            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [f64::NAN, 0.0, 0.0]],
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [2.0, 0.0, 0.0],
+                [f64::NAN, 0.0, 0.0],
+            ],
             vec![[0, 1, 2], [0, 1, 7], [1, 1, 2]],
         )
         .unwrap_err();
@@ -730,7 +735,11 @@ mod tests {
         let m = grid(12, 0.5);
         let mut rng = crate::rng::Rng::new(7);
         for _ in 0..200 {
-            let p = V3::new(rng.uniform() * 7.0 - 0.5, rng.uniform() * 7.0 - 0.5, rng.uniform() - 0.5);
+            let p = V3::new(
+                rng.uniform() * 7.0 - 0.5,
+                rng.uniform() * 7.0 - 0.5,
+                rng.uniform() - 0.5,
+            );
             let reach = 0.05 + rng.uniform();
             let mut got = vec![];
             m.near(p, reach, &mut got);
@@ -771,7 +780,10 @@ mod tests {
         // largest displacement of a vertex: the corners at √2 from the axis
         let true_max = 2.0 * 2f64.sqrt() * (0.5f64).sin();
         let bound = w.moved_since_mark();
-        assert!(bound >= true_max - 1e-12 && bound < 3.0 * true_max, "{bound} vs {true_max}");
+        assert!(
+            bound >= true_max - 1e-12 && bound < 3.0 * true_max,
+            "{bound} vs {true_max}"
+        );
         w.mark_candidates();
         assert_eq!(w.moved_since_mark(), 0.0);
     }

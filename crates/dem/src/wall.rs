@@ -1,12 +1,21 @@
 //! Walls: the [`Wall`] trait and the analytic plane and (inner) cylinder.
 //!
-//! A wall reports at most one contact per particle through [`Wall::probe`]
-//! (planes and cylinders are convex from the particle's side). Its surface may
-//! move rigidly ([`SurfaceMotion`]): the velocity at the contact point enters the
-//! relative velocity, so a rotating drum drags particles without moving its
-//! geometry. Triangle meshes, servo-controlled walls and deformable periodic
-//! cells implement the same trait later: `advance` lets a wall move itself each
-//! step, and `probe` can become a per-element query.
+//! A wall is a surface made of *features*. The analytic walls (planes,
+//! cylinders) have one feature and give at most one contact per particle
+//! through [`Wall::probe`] (they are convex from the particle's side); the
+//! world keeps that contact in one dense slot per (particle, wall).
+//! Walls made of many features — triangle meshes ([`crate::mesh`]) — say so
+//! with [`Wall::multi_contact`]: a particle may touch several of their
+//! features at once, each contact keyed by (particle, wall, feature) with its
+//! own tangential history, which follows the contact to an adjacent feature
+//! ([`Wall::adjacent`]). Their candidate features come from
+//! [`Wall::candidates`], and a wall whose geometry moves reports how far
+//! ([`Wall::moved_since_mark`]) so that the world refreshes the candidates
+//! when it has moved skin/2.
+//!
+//! A surface may move rigidly ([`SurfaceMotion`]): the velocity at the
+//! contact point enters the relative velocity, so a rotating drum drags
+//! particles without moving its geometry, and a mesh moves its pose.
 
 use crate::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::math::{Dim, Vector};
@@ -17,6 +26,17 @@ pub struct WallProbe<D: Dim> {
     /// Overlap (> 0 when touching).
     pub delta: f64,
     /// Unit normal pointing from the wall into the particle.
+    pub normal: D::V,
+}
+
+/// A contact of a particle with one feature of a multi-contact wall.
+#[derive(Copy, Clone, Debug)]
+pub struct FeatureProbe<D: Dim> {
+    /// The wall's key for the feature (stable while the wall exists).
+    pub feature: u64,
+    /// Overlap (> 0).
+    pub delta: f64,
+    /// Unit normal from the wall into the particle.
     pub normal: D::V,
 }
 
@@ -65,6 +85,31 @@ pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
     fn set_motion(&mut self, _m: SurfaceMotion<D>) {}
     /// A short name for diagnostics.
     fn kind(&self) -> &'static str;
+    /// Whether a particle may touch several features of this wall at once
+    /// (meshes). The world then uses [`Wall::candidates`],
+    /// [`Wall::probe_features`] and [`Wall::adjacent`] instead of `probe`.
+    fn multi_contact(&self) -> bool {
+        false
+    }
+    /// Features that a particle at `x` may touch before either has moved
+    /// skin/2: those within `reach`, pushed in increasing order.
+    fn candidates(&self, _x: D::V, _reach: f64, _out: &mut Vec<u32>) {}
+    /// Contacts of a particle (centre `x`, radius `r`) with the candidate
+    /// features `cand`, one per touched feature after the wall's own rule
+    /// for shared edges and vertices, in increasing feature key order.
+    fn probe_features(&self, _x: D::V, _r: f64, _cand: &[u32], _out: &mut Vec<FeatureProbe<D>>) {}
+    /// Whether a contact passing from feature `a` to feature `b` keeps its
+    /// tangential history (they touch each other).
+    fn adjacent(&self, _a: u64, _b: u64) -> bool {
+        false
+    }
+    /// An upper bound of how far any point of the surface has moved since
+    /// [`Wall::mark_candidates`] (m); analytic walls never move their geometry.
+    fn moved_since_mark(&self) -> f64 {
+        0.0
+    }
+    /// The world has just refreshed this wall's candidates.
+    fn mark_candidates(&mut self) {}
     /// Write the wall's state (geometry and motion: everything `advance`
     /// and `set_motion` can change) into a checkpoint.
     fn save_state(&self, e: &mut Encoder);

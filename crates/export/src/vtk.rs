@@ -50,6 +50,11 @@ pub enum WallGeometry {
         axis: [f64; 3],
         radius: f64,
     },
+    /// A triangle mesh as placed at the start of the run (its motion is not
+    /// drawn).
+    Mesh {
+        triangles: Vec<[[f64; 3]; 3]>,
+    },
 }
 
 /// What [`export_run`] wrote.
@@ -379,6 +384,11 @@ fn export_walls(
     };
     for (w, wall) in walls.iter().enumerate() {
         match *wall {
+            WallGeometry::Mesh { ref triangles } => {
+                for t in triangles {
+                    add(t, CellType::Triangle, w, &mut points);
+                }
+            }
             WallGeometry::Plane { point, normal } => {
                 let n = unit(normal);
                 let (u, v) = basis(n);
@@ -485,6 +495,16 @@ pub fn recorded_walls(dir: &Path) -> Vec<WallGeometry> {
                         axis: vec3(&w["axis"])?,
                         radius: w["radius"].as_f64()?,
                     }),
+                    "mesh" => Some(WallGeometry::Mesh {
+                        triangles: w["triangles"]
+                            .as_array()?
+                            .iter()
+                            .map(|t| {
+                                let t = t.as_array()?;
+                                Some([vec3(t.first()?)?, vec3(t.get(1)?)?, vec3(t.get(2)?)?])
+                            })
+                            .collect::<Option<Vec<_>>>()?,
+                    }),
                     _ => None,
                 })
                 .collect()
@@ -502,6 +522,9 @@ pub fn walls_json(walls: &[WallGeometry]) -> serde_json::Value {
             }
             WallGeometry::Cylinder { point, axis, radius } => {
                 serde_json::json!({"type": "cylinder", "point": point, "axis": axis, "radius": radius})
+            }
+            WallGeometry::Mesh { triangles } => {
+                serde_json::json!({"type": "mesh", "triangles": triangles})
             }
         })
         .collect()

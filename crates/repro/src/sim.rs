@@ -199,11 +199,11 @@ fn clear_previous_run(out: &Path) -> Result<()> {
 pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
     sc.walls
         .iter()
-        .map(|w| match w.kind {
-            scenario::WallKind::Plane { point, normal } => {
+        .map(|w| match &w.kind {
+            &scenario::WallKind::Plane { point, normal } => {
                 export::WallGeometry::Plane { point, normal }
             }
-            scenario::WallKind::Cylinder {
+            &scenario::WallKind::Cylinder {
                 point,
                 axis,
                 radius,
@@ -212,6 +212,17 @@ pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
                 axis,
                 radius,
             },
+            scenario::WallKind::Mesh { mesh, .. } => {
+                let v: Vec<[f64; 3]> = mesh.0.vertices().collect();
+                export::WallGeometry::Mesh {
+                    triangles: mesh
+                        .0
+                        .triangles()
+                        .iter()
+                        .map(|t| t.map(|i| v[i as usize]))
+                        .collect(),
+                }
+            }
         })
         .collect()
 }

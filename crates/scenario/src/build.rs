@@ -263,24 +263,30 @@ impl Scenario {
         for (k, ws) in self.walls.iter().enumerate() {
             let motion = SurfaceMotion::<D> {
                 center: D::vec_from3(match ws.kind {
-                    WallKind::Plane { point, .. } | WallKind::Cylinder { point, .. } => point,
+                    WallKind::Plane { point, .. }
+                    | WallKind::Cylinder { point, .. }
+                    | WallKind::Mesh { point, .. } => point,
                 }),
                 omega: D::angular_about(ws.rotation_axis, ws.angular_velocity),
                 velocity: D::vec_from3(ws.velocity),
             };
-            let mut wall: Box<dyn dem::Wall<D>> = match ws.kind {
+            let mut wall: Box<dyn dem::Wall<D>> = match &ws.kind {
                 WallKind::Plane { point, normal } => {
-                    Box::new(Plane::<D>::new(D::vec_from3(point), D::vec_from3(normal)))
+                    Box::new(Plane::<D>::new(D::vec_from3(*point), D::vec_from3(*normal)))
                 }
                 WallKind::Cylinder {
                     point,
                     axis,
                     radius,
                 } => Box::new(Cylinder::<D>::new(
-                    D::vec_from3(point),
-                    D::vec_from3(axis),
-                    radius,
+                    D::vec_from3(*point),
+                    D::vec_from3(*axis),
+                    *radius,
                 )),
+                // (2D scenarios with a mesh are refused when read)
+                WallKind::Mesh { mesh, .. } => {
+                    D::mesh_wall(dem::MeshWall::new(mesh.0.clone())).expect("a mesh in 3D")
+                }
             };
             wall.set_motion(motion);
             w.add_wall(wall, (nm + k) as u32);

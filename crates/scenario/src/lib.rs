@@ -32,8 +32,8 @@ mod spec;
 
 pub use build::{AnyWorld, Built};
 pub use spec::{
-    ContactSpec, DtSpec, InteractionSpec, MaterialSpec, OutputSpec, PackingSpec, ParticleSpec,
-    Scenario, WallKind, WallSpec, load, load_str,
+    ContactSpec, DtSpec, InteractionSpec, MaterialSpec, MeshData, OutputSpec, PackingSpec,
+    ParticleSpec, Scenario, WallKind, WallSpec, load, load_str, read_stl,
 };
 
 use thiserror::Error;

@@ -72,6 +72,46 @@ pub enum WallKind {
         axis: [f64; 3],
         radius: f64,
     },
+    /// A triangle mesh read from an STL file (binary or ASCII), placed as
+    /// the file has it; `point` is a point of its rotation axis.
+    Mesh {
+        point: [f64; 3],
+        /// The file as the scenario names it (relative to the scenario's directory).
+        file: String,
+        mesh: MeshData,
+    },
+}
+
+/// A checked triangle mesh (shared, not copied, between clones of a scenario).
+#[derive(Clone, Debug)]
+pub struct MeshData(pub std::sync::Arc<dem::TriangleMesh>);
+
+impl PartialEq for MeshData {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+            || (self.0.triangles() == other.0.triangles()
+                && self.0.vertices().eq(other.0.vertices()))
+    }
+}
+
+/// Read an STL file (binary or ASCII) into a checked mesh: every problem of
+/// the mesh (degenerate triangles, coordinates that are not finite) at once.
+pub fn read_stl(path: &std::path::Path) -> Result<dem::TriangleMesh, String> {
+    let mut f =
+        std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let m = stl_io::read_stl(&mut f)
+        .map_err(|e| format!("{} is not a readable STL file: {e}", path.display()))?;
+    let vertices: Vec<[f64; 3]> = m
+        .vertices
+        .iter()
+        .map(|v| [v[0] as f64, v[1] as f64, v[2] as f64])
+        .collect();
+    let triangles: Vec<[u32; 3]> = m
+        .faces
+        .iter()
+        .map(|t| t.vertices.map(|i| i as u32))
+        .collect();
+    dem::TriangleMesh::new(vertices, triangles).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -178,7 +218,11 @@ pub fn load_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     let interactions = read_interactions(&mut m, &mat_names, &mut p);
     let particles = read_particles(&mut m, dim, &mat_names, &mut p);
     let packings = read_packings(&mut m, dim, &mat_names, &mut p);
-    let walls = read_walls(&mut m, dim, &mat_names, &mut p);
+    let base = std::path::Path::new(file)
+        .parent()
+        .map(|d| d.to_path_buf())
+        .unwrap_or_default();
+    let walls = read_walls(&mut m, dim, &mat_names, &base, &mut p);
     let output = match m.get("output") {
         None => OutputSpec {
             frames_every: None,
@@ -735,7 +779,13 @@ fn read_overrides(x: &mut Map, p: &mut Problems) -> ContactOverrides {
     }
 }
 
-fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<WallSpec> {
+fn read_walls(
+    m: &mut Map,
+    dim: usize,
+    names: &[&str],
+    base: &std::path::Path,
+    p: &mut Problems,
+) -> Vec<WallSpec> {
     let mut out = vec![];
     let Some(n) = m.get("walls") else { return out };
     let Some(items) = n.as_seq() else {
@@ -747,7 +797,7 @@ fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<
         let Some(mut x) = Map::open(it, &path, p) else {
             continue;
         };
-        let kind = x.choice("type", &["plane", "cylinder"], true, p);
+        let kind = x.choice("type", &["plane", "cylinder", "mesh"], true, p);
         let point = x.vector("point", dim, kind.is_some(), p).map(|v| pad3(&v));
         let shape = match kind {
             Some("plane") => {
@@ -775,6 +825,30 @@ fn read_walls(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> Vec<
                     axis: pad3(&axis),
                     radius,
                 })
+            }
+            Some("mesh") => {
+                if dim != 3 {
+                    p.node(
+                        it,
+                        &format!("{path}.type"),
+                        "a mesh wall needs dimension: 3",
+                    );
+                }
+                let file = x.str("file", p).map(str::to_string);
+                let mesh = file.as_ref().and_then(|f| {
+                    let at = base.join(f);
+                    match read_stl(&at) {
+                        Ok(m) => Some(MeshData(std::sync::Arc::new(m))),
+                        Err(e) => {
+                            let n = x.get("file").unwrap_or(it);
+                            p.node(n, &format!("{path}.file"), e);
+                            None
+                        }
+                    }
+                });
+                point
+                    .zip(file.zip(mesh))
+                    .map(|(point, (file, mesh))| WallKind::Mesh { point, file, mesh })
             }
             _ => None,
         };

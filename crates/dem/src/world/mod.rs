@@ -25,7 +25,8 @@
 //! - `neighbors`: Verlet-list rebuild and the spatial re-sort;
 //! - `step`: the velocity-Verlet step and the force evaluation it calls;
 //! - `pairs`: the deterministic parallel pair pass;
-//! - `walls`: wall candidates, wall contacts, moving walls;
+//! - `walls`: wall candidates, wall contacts (one dense slot per (particle,
+//!   analytic wall); any number per particle for meshes), moving walls;
 //! - `observe`: what leaves the engine (particles, contacts, energies, state bytes).
 
 use crate::contact::{ContactOptions, Material, PairTable};
@@ -48,7 +49,7 @@ pub(crate) use cell::{CellState, PairEnergy};
 pub use observe::{ContactState, ParticleState};
 pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
-pub(crate) use walls::WallSlot;
+pub(crate) use walls::{FeatureContact, WallSlot};
 
 /// How mass and rotational inertia follow from the radius.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -165,6 +166,14 @@ pub struct World<D: Dim> {
     /// moves more than skin/2 in between (analytic walls do not move; a wall
     /// with moving geometry must force a rebuild when it has moved skin/2).
     pub(crate) wall_cand: Vec<Vec<u32>>,
+    /// Per particle (storage order), its contacts with the features of
+    /// multi-contact walls (meshes), any number each, ordered by (wall,
+    /// feature key). Empty (not one empty list per particle) when the world
+    /// has no such wall.
+    pub(crate) feat: Vec<Vec<FeatureContact<D>>>,
+    /// Per particle, the (wall, feature) candidates of the last refresh,
+    /// sorted (the features within skin of it; see `wall_cand`).
+    pub(crate) feat_cand: Vec<Vec<(u32, u32)>>,
     pub(crate) nl: VerletList,
     pub(crate) walls: Vec<Box<dyn Wall<D>>>,
     /// The periodic cell, its controller and energy ledger (`None`: open space).

@@ -85,6 +85,12 @@ impl<D: Dim> World<D> {
             self.wall_slots = ws;
             self.wall_touch = self.wall_slots.iter().map(|s| s.flags & 1).collect();
         }
+        if !self.feat.is_empty() {
+            let mut old = std::mem::take(&mut self.feat);
+            self.feat = sel.iter().map(|&k| std::mem::take(&mut old[k])).collect();
+            let mut old = std::mem::take(&mut self.feat_cand);
+            self.feat_cand = sel.iter().map(|&k| std::mem::take(&mut old[k])).collect();
+        }
     }
 
     /// Rebuild the Verlet list (optionally re-sorting particles by cell) and

@@ -80,6 +80,9 @@ impl<D: Dim> World<D> {
         for (q, &t) in self.wall_touch.iter().enumerate() {
             c[q / nw.max(1)] += t as u32;
         }
+        for (k, fc) in self.feat.iter().enumerate() {
+            c[k] += fc.len() as u32;
+        }
         self.by_id().into_iter().map(|k| c[k]).collect()
     }
 
@@ -222,6 +225,23 @@ impl<D: Dim> World<D> {
                     });
                 }
             }
+            for c in self.feat.get(k).into_iter().flatten() {
+                let fnm = c.force.dot(c.normal);
+                let ft = c.force - c.normal * fnm;
+                let a = self.r[k] - 0.5 * c.delta;
+                out.push(ContactState {
+                    i: self.id[k],
+                    j: None,
+                    wall: Some(c.wall),
+                    point: (self.x[k] - c.normal * a).to3(),
+                    normal: c.normal.to3(),
+                    branch: (c.normal * (-2.0 * a)).to3(),
+                    overlap: c.delta,
+                    fn_mag: fnm,
+                    ft: ft.to3(),
+                    sliding: c.sliding,
+                });
+            }
         }
         out
     }
@@ -275,6 +295,9 @@ impl<D: Dim> World<D> {
         let nw = self.walls.len();
         for k in 0..self.len() {
             for wi in 0..nw {
+                if self.walls[wi].multi_contact() {
+                    continue;
+                }
                 if let Some(pr) = self.walls[wi].probe(self.x[k], self.r[k]) {
                     let p = self
                         .table
@@ -285,6 +308,17 @@ impl<D: Dim> World<D> {
                     } else {
                         e += 0.5 * p.kn * pr.delta * pr.delta + 0.5 * p.kt * hist.norm2();
                     }
+                }
+            }
+            for c in self.feat.get(k).into_iter().flatten() {
+                let p = self.table.get(
+                    self.species[k] as usize,
+                    self.wall_species[c.wall as usize] as usize,
+                );
+                if hertz {
+                    e += 0.4 * p.kn * (self.r[k] * c.delta).sqrt() * c.delta * c.delta;
+                } else {
+                    e += 0.5 * p.kn * c.delta * c.delta + 0.5 * p.kt * c.hist.norm2();
                 }
             }
         }

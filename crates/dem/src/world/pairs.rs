@@ -351,6 +351,7 @@ impl<D: Dim> World<D> {
         }
         let mut wall_slots = std::mem::take(&mut self.wall_slots);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
+        let mut feat = std::mem::take(&mut self.feat);
         let this = &*self;
         let plan = &this.plan;
         let kb = &plan.kb;
@@ -419,6 +420,11 @@ impl<D: Dim> World<D> {
         // over local pairs, then the block's wall contacts
         let nw = this.walls.len();
         let wb: Vec<usize> = (0..kb.len()).map(|b| (b * block).min(n) * nw).collect();
+        // per-particle feature contacts (multi-contact walls), else empty slices
+        let multi = !feat.is_empty();
+        let fbounds: Vec<usize> = (0..kb.len())
+            .map(|b| if multi { (b * block).min(n) } else { 0 })
+            .collect();
         let rf_r = &remote_force;
         let recs: Vec<Option<&mut [D::V]>> = if record {
             split_blocks(&mut rec_force, kb)
@@ -441,11 +447,12 @@ impl<D: Dim> World<D> {
             .zip(
                 split_blocks(&mut wall_slots, &wb)
                     .into_par_iter()
-                    .zip(split_blocks(&mut wall_touch, &wb)),
+                    .zip(split_blocks(&mut wall_touch, &wb))
+                    .zip(split_blocks(&mut feat, &fbounds)),
             )
             .enumerate()
             .map(
-                |(b, (((((hb, flb), rec), eb), ((fb, tb), tch)), (wsb, wtb)))| {
+                |(b, (((((hb, flb), rec), eb), ((fb, tb), tch)), ((wsb, wtb), fcb)))| {
                     let mut bad = None;
                     let mut badw = None;
                     let (i0, i1) = (b * block, ((b + 1) * block).min(n));
@@ -468,6 +475,9 @@ impl<D: Dim> World<D> {
                     if nw > 0 {
                         this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, wtb, &mut badw);
                     }
+                    if multi {
+                        this.features_range::<HERTZ>(i0, fb, tb, tch, fcb, &mut badw);
+                    }
                     (bad, badw)
                 },
             )
@@ -489,6 +499,7 @@ impl<D: Dim> World<D> {
         self.touched = touched;
         self.wall_slots = wall_slots;
         self.wall_touch = wall_touch;
+        self.feat = feat;
         (bad_a.or(bad_b), bad_w)
     }
 }

@@ -36,6 +36,8 @@ impl<D: Dim> World<D> {
             wall_slots: vec![],
             wall_touch: vec![],
             wall_cand: vec![],
+            feat: vec![],
+            feat_cand: vec![],
             nl: VerletList::default(),
             walls: vec![],
             cell: None,
@@ -182,12 +184,26 @@ impl<D: Dim> World<D> {
         self.wall_species.push(species);
         self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
         self.wall_touch = vec![0; self.len() * self.walls.len()];
+        self.resize_wall_slots();
+        if self.walls.last().is_some_and(|w| w.multi_contact()) {
+            // its candidates come with the next list build
+            self.need_rebuild = true;
+        }
     }
 
     fn resize_wall_slots(&mut self) {
         self.wall_slots
             .resize(self.len() * self.walls.len(), WallSlot::default());
         self.wall_touch.resize(self.len() * self.walls.len(), 0);
+        if self.has_multi_contact_walls() {
+            self.feat.resize(self.len(), vec![]);
+            self.feat_cand.resize(self.len(), vec![]);
+        }
+    }
+
+    /// Whether some wall gives several contacts per particle (a mesh).
+    pub(crate) fn has_multi_contact_walls(&self) -> bool {
+        self.walls.iter().any(|w| w.multi_contact())
     }
 
     pub fn mass(&self, k: usize) -> f64 {

@@ -2,7 +2,7 @@
 //! [`crate::checkpoint`]): saved without touching anything (the pending half
 //! kick stays pending), restored into a world built from the same setup.
 
-use super::{BlockPlan, CellState, PairEnergy, WallSlot, World};
+use super::{BlockPlan, CellState, FeatureContact, PairEnergy, WallSlot, World};
 use crate::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::domain::{CellControl, EnergyLedger};
 use crate::math::{Dim, Vector};
@@ -59,6 +59,29 @@ impl<D: Dim> World<D> {
         e.u64(self.wall_cand.len() as u64);
         for c in &self.wall_cand {
             e.u32s(c);
+        }
+        // meshes: per particle its candidates and feature contacts (worlds
+        // without a multi-contact wall write nothing here)
+        if self.has_multi_contact_walls() {
+            for k in 0..self.len() {
+                let cand = self.feat_cand.get(k).map_or(&[][..], |c| &c[..]);
+                e.u64(cand.len() as u64);
+                for &(w, f) in cand {
+                    e.u32(w);
+                    e.u32(f);
+                }
+                let fc = self.feat.get(k).map_or(&[][..], |c| &c[..]);
+                e.u64(fc.len() as u64);
+                for c in fc {
+                    e.u32(c.wall);
+                    e.u64(c.feature);
+                    e.vector(c.hist);
+                    e.vector(c.force);
+                    e.vector(c.normal);
+                    e.f64(c.delta);
+                    e.bool(c.sliding);
+                }
+            }
         }
         for w in &self.walls {
             e.str(w.kind());
@@ -147,6 +170,50 @@ impl<D: Dim> World<D> {
         let mut wall_cand = Vec::with_capacity(nc);
         for _ in 0..nc {
             wall_cand.push(d.u32s("wall candidates")?);
+        }
+        let (mut feat, mut feat_cand) = (vec![], vec![]);
+        if self.has_multi_contact_walls() {
+            let count =
+                |d: &mut Decoder<'_>, what: &'static str| -> Result<usize, CheckpointError> {
+                    let c = d.u64(what)? as usize;
+                    if c > 1 << 24 {
+                        return Err(mismatch(format!("{c} {what} for one particle")));
+                    }
+                    Ok(c)
+                };
+            for _ in 0..n {
+                let nc = count(&mut d, "mesh candidates")?;
+                let mut cand = Vec::with_capacity(nc);
+                for _ in 0..nc {
+                    let w = d.u32("mesh candidates")?;
+                    let f = d.u32("mesh candidates")?;
+                    if w as usize >= nw || !self.walls[w as usize].multi_contact() {
+                        return Err(mismatch(format!(
+                            "a mesh candidate of wall {w}, not a mesh"
+                        )));
+                    }
+                    cand.push((w, f));
+                }
+                feat_cand.push(cand);
+                let nf = count(&mut d, "mesh contacts")?;
+                let mut fc = Vec::with_capacity(nf);
+                for _ in 0..nf {
+                    let c = FeatureContact {
+                        wall: d.u32("mesh contacts")?,
+                        feature: d.u64("mesh contacts")?,
+                        hist: d.vector("mesh contacts")?,
+                        force: d.vector("mesh contacts")?,
+                        normal: d.vector("mesh contacts")?,
+                        delta: d.f64("mesh contacts")?,
+                        sliding: d.bool("mesh contacts")?,
+                    };
+                    if c.wall as usize >= nw {
+                        return Err(mismatch(format!("a mesh contact with wall {}", c.wall)));
+                    }
+                    fc.push(c);
+                }
+                feat.push(fc);
+            }
         }
         let per_particle = [
             ("ids", id.len()),
@@ -279,6 +346,8 @@ impl<D: Dim> World<D> {
         self.wall_slots = wall_slots;
         self.wall_touch = wall_touch;
         self.wall_cand = wall_cand;
+        self.feat = feat;
+        self.feat_cand = feat_cand;
         self.pair_energy = if cell.is_some() {
             vec![PairEnergy::default(); pairs]
         } else {

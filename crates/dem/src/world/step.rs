@@ -29,6 +29,13 @@ impl<D: Dim> World<D> {
     pub fn step(&mut self) -> Result<(), DemError> {
         self.advance_walls();
         self.prepare()?;
+        // a wall whose geometry moved skin/2 since its candidates were found
+        // (a rotating mesh) needs them anew, with the particles' skin/2 budget
+        // reset too: one full rebuild
+        let walls_moved = self
+            .walls
+            .iter()
+            .any(|w| w.moved_since_mark() > 0.5 * self.skin);
         let dt = self.cfg.dt;
         let half = 0.5 * dt;
         let g = self.cfg.gravity;
@@ -96,7 +103,7 @@ impl<D: Dim> World<D> {
         if let Some(k) = bad {
             return Err(self.blow_up(k, "position or velocity is not finite".into()));
         }
-        if moved > skin_half2 {
+        if moved > skin_half2 || walls_moved {
             if self.cell.is_some() {
                 self.check_cell()?;
             }

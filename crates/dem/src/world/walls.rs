@@ -3,9 +3,23 @@
 
 use super::World;
 use crate::contact::{ContactInput, contact_force};
-use crate::math::Dim;
+use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
 use rayon::prelude::*;
+
+/// One particle's contact with one feature of a multi-contact wall (mesh).
+#[derive(Copy, Clone, Debug)]
+pub(crate) struct FeatureContact<D: Dim> {
+    pub wall: u32,
+    pub feature: u64,
+    /// Tangential spring.
+    pub hist: D::V,
+    /// Force on the particle at the last evaluation.
+    pub force: D::V,
+    pub normal: D::V,
+    pub delta: f64,
+    pub sliding: bool,
+}
 
 /// Per (particle, wall) state.
 #[derive(Copy, Clone, Debug, Default)]
@@ -26,6 +40,9 @@ impl<D: Dim> World<D> {
         self.wall_cand = walls
             .iter()
             .map(|w| {
+                if w.multi_contact() {
+                    return vec![];
+                }
                 let parts: Vec<Vec<u32>> = x
                     .par_chunks(CHUNK)
                     .zip(r_plus.par_chunks(CHUNK))
@@ -39,6 +56,27 @@ impl<D: Dim> World<D> {
                 parts.concat()
             })
             .collect();
+        let multi: Vec<usize> = (0..nw).filter(|&wi| walls[wi].multi_contact()).collect();
+        if !multi.is_empty() {
+            let r = &self.r;
+            self.feat_cand = (0..x.len())
+                .into_par_iter()
+                .with_min_len(CHUNK)
+                .map(|k| {
+                    let mut out = vec![];
+                    let mut buf = vec![];
+                    for &wi in &multi {
+                        buf.clear();
+                        walls[wi].candidates(x[k], r[k] + margin, &mut buf);
+                        out.extend(buf.iter().map(|&f| (wi as u32, f)));
+                    }
+                    out
+                })
+                .collect();
+        }
+        for w in &mut self.walls {
+            w.mark_candidates();
+        }
         for k in 0..self.len() {
             for wi in 0..nw {
                 let s = k * nw + wi;
@@ -113,6 +151,119 @@ impl<D: Dim> World<D> {
                 tw[o * nw + wi] = 1;
                 tch[o] = 1;
             }
+        }
+    }
+
+    /// Contacts of the particles `p0..p0 + fb.len()` with the features of
+    /// multi-contact walls, after their analytic wall contacts. Each particle's
+    /// new contacts take the tangential spring of its old contact with the
+    /// same feature, else of an unclaimed old contact with an adjacent
+    /// feature of the same wall (a contact passing from one triangle to the
+    /// next keeps its history); forces are added in (wall, feature) order.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn features_range<const HERTZ: bool>(
+        &self,
+        p0: usize,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        tch: &mut [u8],
+        fc: &mut [Vec<FeatureContact<D>>],
+        bad: &mut Option<(usize, f64)>,
+    ) {
+        let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
+        let mut probes = Vec::new();
+        let mut feats = Vec::new();
+        for o in 0..fb.len() {
+            let p = p0 + o;
+            let cands = &self.feat_cand[p];
+            if cands.is_empty() {
+                fc[o].clear();
+                continue;
+            }
+            let old = std::mem::take(&mut fc[o]);
+            let mut new: Vec<FeatureContact<D>> = Vec::with_capacity(old.len());
+            let mut i = 0;
+            while i < cands.len() {
+                let wi = cands[i].0;
+                feats.clear();
+                while i < cands.len() && cands[i].0 == wi {
+                    feats.push(cands[i].1);
+                    i += 1;
+                }
+                probes.clear();
+                self.walls[wi as usize].probe_features(x[p], r[p], &feats, &mut probes);
+                new.extend(probes.iter().map(|pr| FeatureContact {
+                    wall: wi,
+                    feature: pr.feature,
+                    hist: D::V::zero(),
+                    force: D::V::zero(),
+                    normal: pr.normal,
+                    delta: pr.delta,
+                    sliding: false,
+                }));
+            }
+            if new.is_empty() {
+                fc[o] = new;
+                continue;
+            }
+            // springs: the same feature first, then an adjacent one
+            let mut claimed = vec![false; old.len()];
+            let mut has = vec![false; new.len()];
+            for (a, c) in new.iter_mut().enumerate() {
+                if let Some(b) = old
+                    .iter()
+                    .position(|q| q.wall == c.wall && q.feature == c.feature)
+                {
+                    c.hist = old[b].hist;
+                    claimed[b] = true;
+                    has[a] = true;
+                }
+            }
+            for (a, c) in new.iter_mut().enumerate() {
+                if has[a] {
+                    continue;
+                }
+                let wall = &self.walls[c.wall as usize];
+                if let Some(b) = (0..old.len()).find(|&b| {
+                    !claimed[b] && old[b].wall == c.wall && wall.adjacent(old[b].feature, c.feature)
+                }) {
+                    c.hist = old[b].hist;
+                    claimed[b] = true;
+                }
+            }
+            for c in new.iter_mut() {
+                let wall = &self.walls[c.wall as usize];
+                if c.delta > self.cfg.max_overlap_fraction * r[p] && bad.is_none() {
+                    *bad = Some((p, c.delta / r[p]));
+                }
+                let a = r[p] - 0.5 * c.delta;
+                let xc = x[p] - c.normal * a;
+                let vc = v[p] - D::cross_av(w[p] * a, c.normal) - wall.velocity_at(xc);
+                let par = self.table.get(
+                    self.species[p] as usize,
+                    self.wall_species[c.wall as usize] as usize,
+                );
+                let input = ContactInput::<D> {
+                    n: c.normal,
+                    delta: c.delta,
+                    vc,
+                    mstar: 1.0 / self.inv_m[p],
+                    rstar: r[p],
+                };
+                let out = contact_force::<D, HERTZ>(
+                    par,
+                    &self.cfg.contact,
+                    self.cfg.dt,
+                    &input,
+                    &mut c.hist,
+                );
+                fb[o] += out.force;
+                tb[o] += D::cross_vv(c.normal, out.ft) * (-a);
+                c.force = out.force;
+                c.sliding = out.sliding;
+            }
+            tch[o] = 1;
+            fc[o] = new;
         }
     }
 
