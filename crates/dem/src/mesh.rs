@@ -103,15 +103,13 @@ struct Node {
 pub struct TriangleMesh {
     vertices: Vec<V3>,
     triangles: Vec<[u32; 3]>,
+    /// The corners of each triangle (copied, for the closest-point test).
+    corners: Vec<[V3; 3]>,
     /// Sorted (edge, incident triangles).
     edges: Vec<((u32, u32), Vec<u32>)>,
     vertex_tris: Vec<Vec<u32>>,
     nodes: Vec<Node>,
     order: Vec<u32>,
-    /// Centre of the vertices' bounding box and the largest distance of a
-    /// vertex from it (for the motion bound).
-    centre: V3,
-    extent: f64,
 }
 
 const LEAF: usize = 4;
@@ -174,28 +172,18 @@ impl TriangleMesh {
                 _ => edges.push((e, vec![t])),
             }
         }
-        let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
-        for tri in &triangles {
-            for &i in tri {
-                lo = lo.inf(&vs[i as usize]);
-                hi = hi.sup(&vs[i as usize]);
-            }
-        }
-        let centre = (lo + hi) * 0.5;
-        let extent = triangles
+        let corners = triangles
             .iter()
-            .flatten()
-            .map(|&i| (vs[i as usize] - centre).norm())
-            .fold(0.0, f64::max);
+            .map(|t| t.map(|i| vs[i as usize]))
+            .collect();
         let mut m = TriangleMesh {
             vertices: vs,
             triangles,
+            corners,
             edges,
             vertex_tris,
             nodes: vec![],
             order: vec![],
-            centre,
-            extent,
         };
         m.build_tree();
         Ok(m)
@@ -213,8 +201,9 @@ impl TriangleMesh {
         ([n.lo.x, n.lo.y, n.lo.z], [n.hi.x, n.hi.y, n.hi.z])
     }
 
+    #[inline]
     fn corners(&self, t: u32) -> [V3; 3] {
-        self.triangles[t as usize].map(|i| self.vertices[i as usize])
+        self.corners[t as usize]
     }
 
     fn tri_bounds(&self, ts: &[u32]) -> (V3, V3) {
@@ -296,10 +285,13 @@ impl TriangleMesh {
     /// `p`, pushed in increasing index order.
     pub fn near(&self, p: V3, reach: f64, out: &mut Vec<u32>) {
         let start = out.len();
-        let mut stack = vec![0usize];
+        // the tree is balanced (median splits): depth ≤ log₂(n/LEAF) + 1 < 64
+        let mut stack = [0u32; 64];
+        let mut top = 1;
         let r2 = reach * reach;
-        while let Some(ni) = stack.pop() {
-            let n = &self.nodes[ni];
+        while top > 0 {
+            top -= 1;
+            let n = &self.nodes[stack[top] as usize];
             let d = (n.lo - p).sup(&(p - n.hi)).sup(&V3::zeros());
             if d.norm_squared() > r2 {
                 continue;
@@ -307,8 +299,9 @@ impl TriangleMesh {
             if n.count > 0 {
                 out.extend_from_slice(&self.order[n.first as usize..(n.first + n.count) as usize]);
             } else {
-                stack.push(n.first as usize);
-                stack.push(n.first as usize + 1);
+                stack[top] = n.first;
+                stack[top + 1] = n.first + 1;
+                top += 2;
             }
         }
         out[start..].sort_unstable();
@@ -396,38 +389,57 @@ impl TriangleMesh {
     /// Contacts of a sphere (body-frame centre `p`, radius `r`) with the
     /// candidate triangles `cand`, after the shared-edge/vertex rule of the
     /// module docs: (feature, closest point, distance), ordered by feature key.
+    ///
+    /// `cand` must hold every triangle now within `r` of `p` (the world's
+    /// candidate lists do: they hold those within r + skin at the last
+    /// refresh, and particle and mesh have moved less than skin since). Then
+    /// a triangle incident to an edge or vertex that is not within `r` has
+    /// its closest point elsewhere, and the rule needs no triangle beyond
+    /// the candidates.
     pub fn contacts(&self, p: V3, r: f64, cand: &[u32], out: &mut Vec<(Feature, V3, f64)>) {
-        let start = out.len();
-        let tol = COINCIDE * r;
-        for &t in cand {
-            let (q, f) = self.closest(t, p);
-            let d2 = (p - q).norm_squared();
-            if d2 >= r * r {
-                continue;
-            }
-            let valid = match f {
-                Feature::Face(_) => true,
-                _ => self
-                    .incident(f)
-                    .iter()
-                    .all(|&u| u == t || (self.closest(u, p).0 - q).norm() <= tol),
-            };
-            if !valid {
-                continue;
-            }
-            let dup = out[start..]
-                .iter_mut()
-                .find(|(_, q2, _)| (q2 - q).norm() <= tol);
-            match dup {
-                Some(c) => {
-                    if f.key() < c.0.key() {
-                        c.0 = f;
-                    }
-                }
-                None => out.push((f, q, d2.sqrt())),
-            }
+        thread_local! {
+            static NEAR: std::cell::RefCell<Vec<(u32, V3, Feature, f64)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
         }
-        out[start..].sort_by_key(|c| c.0.key());
+        NEAR.with(|near| {
+            let mut near = near.borrow_mut();
+            near.clear();
+            for &t in cand {
+                let (q, f) = self.closest(t, p);
+                let d2 = (p - q).norm_squared();
+                if d2 < r * r {
+                    near.push((t, q, f, d2));
+                }
+            }
+            let start = out.len();
+            let tol = COINCIDE * r;
+            for &(t, q, f, d2) in near.iter() {
+                let valid = match f {
+                    Feature::Face(_) => true,
+                    _ => self.incident(f).iter().all(|&u| {
+                        u == t
+                            || near
+                                .iter()
+                                .any(|&(u2, q2, _, _)| u2 == u && (q2 - q).norm() <= tol)
+                    }),
+                };
+                if !valid {
+                    continue;
+                }
+                match out[start..]
+                    .iter_mut()
+                    .find(|(_, q2, _)| (q2 - q).norm() <= tol)
+                {
+                    Some(c) => {
+                        if f.key() < c.0.key() {
+                            c.0 = f;
+                        }
+                    }
+                    None => out.push((f, q, d2.sqrt())),
+                }
+            }
+            out[start..].sort_by_key(|c| c.0.key());
+        })
     }
 }
 
@@ -502,7 +514,7 @@ impl Wall<Dim3> for MeshWall {
     /// The deepest contact (input checks); the world uses [`Wall::probe_features`].
     fn probe(&self, x: V3, r: f64) -> Option<WallProbe<Dim3>> {
         let mut cand = vec![];
-        self.candidates(x, r, &mut cand);
+        self.mesh.near(self.to_body(x), r, &mut cand);
         let mut out = vec![];
         self.probe_features(x, r, &cand, &mut out);
         out.into_iter()
@@ -536,37 +548,70 @@ impl Wall<Dim3> for MeshWall {
     fn multi_contact(&self) -> bool {
         true
     }
-    fn candidates(&self, x: V3, reach: f64, out: &mut Vec<u32>) {
-        self.mesh.near(self.to_body(x), reach, out);
+    /// The triangles whose closest point is within `reach`, with that distance.
+    fn candidates(&self, x: V3, reach: f64, out: &mut Vec<(u32, f64)>) {
+        thread_local! {
+            static NEAR: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        let p = self.to_body(x);
+        NEAR.with(|near| {
+            let mut near = near.borrow_mut();
+            near.clear();
+            self.mesh.near(p, reach, &mut near);
+            for &t in near.iter() {
+                let d = (p - self.mesh.closest(t, p).0).norm();
+                if d <= reach {
+                    out.push((t, d));
+                }
+            }
+        })
     }
     fn probe_features(&self, x: V3, r: f64, cand: &[u32], out: &mut Vec<FeatureProbe<Dim3>>) {
-        let p = self.to_body(x);
-        let mut found = vec![];
-        self.mesh.contacts(p, r, cand, &mut found);
-        for (f, q, d) in found {
-            let nb = if d > 0.0 {
-                (p - q) / d
-            } else {
-                match f {
-                    Feature::Face(t) => self.mesh.normal(t),
-                    _ => self.mesh.normal(self.mesh.incident(f)[0]),
-                }
-            };
-            out.push(FeatureProbe {
-                feature: f.key(),
-                delta: r - d,
-                normal: self.rot * nb,
-            });
+        thread_local! {
+            static FOUND: std::cell::RefCell<Vec<(Feature, V3, f64)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
         }
+        FOUND.with(|found| {
+            let mut found = found.borrow_mut();
+            found.clear();
+            let p = self.to_body(x);
+            self.mesh.contacts(p, r, cand, &mut found);
+            for &(f, q, d) in found.iter() {
+                let nb = if d > 0.0 {
+                    (p - q) / d
+                } else {
+                    match f {
+                        Feature::Face(t) => self.mesh.normal(t),
+                        _ => self.mesh.normal(self.mesh.incident(f)[0]),
+                    }
+                };
+                out.push(FeatureProbe {
+                    feature: f.key(),
+                    delta: r - d,
+                    normal: self.rot * nb,
+                });
+            }
+        })
     }
     fn adjacent(&self, a: u64, b: u64) -> bool {
         self.mesh
             .adjacent(Feature::from_key(a), Feature::from_key(b))
     }
+    /// The largest displacement of a vertex (every point of a triangle moves
+    /// by a convex combination of its corners' displacements): exact, so
+    /// that no candidate refresh comes earlier than it must.
     fn moved_since_mark(&self) -> f64 {
         let dr = self.rot - self.mark_rot;
-        (dr * self.mesh.centre + (self.shift - self.mark_shift)).norm()
-            + dr.norm() * self.mesh.extent
+        let ds = self.shift - self.mark_shift;
+        if dr == Matrix3::zeros() {
+            return ds.norm();
+        }
+        self.mesh
+            .vertices
+            .iter()
+            .map(|b| (dr * b + ds).norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt()
     }
     fn mark_candidates(&mut self) {
         self.mark_rot = self.rot;

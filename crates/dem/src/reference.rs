@@ -7,6 +7,7 @@ use crate::contact::{ContactOptions, LawKind, Material, PairParams, PairTable, T
 use crate::driver::Driver;
 use crate::error::DemError;
 use crate::math::{Dim, Dim3};
+use crate::mesh::{MeshWall, TriangleMesh};
 use crate::packing::{Region, SizeDistribution, random_insertion};
 use crate::rng::Rng;
 use crate::wall::{Cylinder, Plane, SurfaceMotion};
@@ -154,6 +155,104 @@ impl ReferenceDrum {
         }
     }
 
+    /// The drum as triangle meshes, the geometry of shared/bench's
+    /// `make_drum_stl.py` (its defaults: `n_theta` = 72, `n_x` = 24, `cap_h`
+    /// = 4 mm): the mantle is an `n_theta` × `n_x` grid of quads split in
+    /// two with alternating diagonals; each end cap is a disc triangulated as
+    /// concentric rings of spacing ≈ `cap_h` with about 2πr/`cap_h` points
+    /// each (at least 6), neighbouring rings zipped by angle. One mesh holds
+    /// mantle and caps, welded along the rims.
+    pub fn drum_mesh(&self, n_theta: usize, n_x: usize, cap_h: f64) -> TriangleMesh {
+        use std::f64::consts::TAU;
+        let (r, l) = (self.radius, self.length);
+        let mut v: Vec<[f64; 3]> = vec![];
+        let mut t: Vec<[u32; 3]> = vec![];
+        // mantle: vertex (i, k) at angle 2π i / n_theta, x = L k / n_x
+        let mid = |i: usize, k: usize| (k * n_theta + i % n_theta) as u32;
+        for k in 0..=n_x {
+            for i in 0..n_theta {
+                let th = TAU * i as f64 / n_theta as f64;
+                v.push([l * k as f64 / n_x as f64, r * th.cos(), r * th.sin()]);
+            }
+        }
+        for k in 0..n_x {
+            for i in 0..n_theta {
+                let (a, b) = (mid(i, k), mid(i + 1, k));
+                let (c, d) = (mid(i + 1, k + 1), mid(i, k + 1));
+                if (i + k) % 2 == 0 {
+                    t.extend([[a, c, b], [a, d, c]]);
+                } else {
+                    t.extend([[a, d, b], [b, d, c]]);
+                }
+            }
+        }
+        // caps: rings j = 1..n_r of radius j dr; the outer ring is the
+        // mantle's rim (n_theta points), so that the caps weld to it
+        let n_r = ((r / cap_h).round() as usize).max(1);
+        let dr = r / n_r as f64;
+        for (x, k) in [(0.0, 0usize), (l, n_x)] {
+            let centre = v.len() as u32;
+            v.push([x, 0.0, 0.0]);
+            // (first vertex, count, angle offset) per ring
+            let mut rings: Vec<(u32, usize, f64)> = vec![(centre, 1, 0.0)];
+            for j in 1..=n_r {
+                if j == n_r {
+                    rings.push((mid(0, k), n_theta, 0.0));
+                    break;
+                }
+                let rj = j as f64 * dr;
+                let m = ((TAU * rj / cap_h).round() as usize).max(6);
+                let off = 0.5 * (j % 2) as f64 * TAU / m as f64;
+                let first = v.len() as u32;
+                for q in 0..m {
+                    let a = off + TAU * q as f64 / m as f64;
+                    v.push([x, rj * a.cos(), rj * a.sin()]);
+                }
+                rings.push((first, m, off));
+            }
+            let at = |ring: &(u32, usize, f64), q: usize| ring.0 + (q % ring.1) as u32;
+            let angle =
+                |ring: &(u32, usize, f64), q: usize| ring.2 + TAU * q as f64 / ring.1 as f64;
+            let mut cap = vec![];
+            let first = &rings[1];
+            for q in 0..first.1 {
+                cap.push([centre, at(first, q), at(first, q + 1)]);
+            }
+            for j in 2..rings.len() {
+                let (inner, outer) = (&rings[j - 1], &rings[j]);
+                let (mut a, mut b) = (0, 0);
+                while a < inner.1 || b < outer.1 {
+                    if b >= outer.1 || (a < inner.1 && angle(inner, a + 1) <= angle(outer, b + 1)) {
+                        cap.push([at(inner, a), at(outer, b), at(inner, a + 1)]);
+                        a += 1;
+                    } else {
+                        cap.push([at(inner, a), at(outer, b), at(outer, b + 1)]);
+                        b += 1;
+                    }
+                }
+            }
+            t.extend(cap);
+        }
+        TriangleMesh::new(v, t).expect("the drum mesh is well formed")
+    }
+
+    /// [`ReferenceDrum::world`] with the drum as one triangle mesh
+    /// ([`ReferenceDrum::drum_mesh`]) instead of the analytic cylinder and
+    /// end planes; [`ReferenceDrum::spin`] rotates the mesh itself.
+    pub fn mesh_world(&self, model: DrumModel, mesh: TriangleMesh) -> World<Dim3> {
+        let (table, contact, dt, mats) = self.contact(model);
+        let cfg = WorldConfig::<Dim3> {
+            dt,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            contact,
+            skin: Some(0.0005),
+            ..Default::default()
+        };
+        let mut w = World::new(cfg, table, mats);
+        w.add_wall(Box::new(MeshWall::new(std::sync::Arc::new(mesh))), 1);
+        w
+    }
+
     /// Fill (random insertion below z = 15 mm, 2.5 mm from the walls, as the
     /// LIGGGHTS deck), settle `settle_steps` Hooke steps, spin up for
     /// `spin_steps` at Fr = 1; then switch to `model`.
@@ -227,6 +326,29 @@ impl ReferenceDrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_drum_mesh_is_closed_and_has_the_script_s_mantle() {
+        let d = ReferenceDrum::default();
+        let m = d.drum_mesh(72, 24, 0.004);
+        let mantle = 72 * 24 * 2;
+        assert!(m.triangles().len() > mantle);
+        // closed: every edge has exactly two triangles
+        let mut edges = std::collections::BTreeMap::new();
+        for t in m.triangles() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+        assert!(edges.values().all(|&c| c == 2));
+        // every vertex on the mantle or a cap, inside the drum
+        for p in m.vertices() {
+            let rho = (p[1] * p[1] + p[2] * p[2]).sqrt();
+            assert!(rho <= d.radius * (1.0 + 1e-12));
+            assert!(p[0] == 0.0 || p[0] == d.length || (rho - d.radius).abs() < 1e-12);
+        }
+    }
 
     #[test]
     fn hooke_constants_match_the_liggghts_deck() {

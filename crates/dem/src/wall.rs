@@ -92,8 +92,9 @@ pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
         false
     }
     /// Features that a particle at `x` may touch before either has moved
-    /// skin/2: those within `reach`, pushed in increasing order.
-    fn candidates(&self, _x: D::V, _reach: f64, _out: &mut Vec<u32>) {}
+    /// skin/2: those within `reach`, pushed in increasing order with their
+    /// distance from `x` (a lower bound will do).
+    fn candidates(&self, _x: D::V, _reach: f64, _out: &mut Vec<(u32, f64)>) {}
     /// Contacts of a particle (centre `x`, radius `r`) with the candidate
     /// features `cand`, one per touched feature after the wall's own rule
     /// for shared edges and vertices, in increasing feature key order.

@@ -12,6 +12,15 @@ pub enum Model {
     Hertz,
 }
 
+#[derive(Copy, Clone, Debug, ValueEnum)]
+pub enum Walls {
+    /// The analytic rotating cylinder and end planes.
+    Analytic,
+    /// The drum as one triangle mesh that really rotates (the STL drum of
+    /// shared/bench: 72 × 24 mantle quads, end caps of 4 mm triangles).
+    Mesh,
+}
+
 #[derive(Subcommand)]
 pub enum BenchCmd {
     /// Planning + cache check of a no-op `repro run`: builds a synthetic
@@ -40,6 +49,10 @@ pub enum BenchCmd {
         steps: u64,
         #[arg(long, value_enum, default_value_t = Model::Hooke)]
         model: Model,
+        /// The drum's walls; the bed is prepared with the analytic walls
+        /// either way and moved, particles only, into the mesh drum.
+        #[arg(long, value_enum, default_value_t = Walls::Analytic)]
+        walls: Walls,
         /// Untimed steps, as the LIGGGHTS deck: settling and spin-up (Hooke,
         /// bench/liggghts/in.fill), then warm steps in the timed model (in.bench nspin).
         #[arg(long, default_value_t = 8000)]
@@ -105,6 +118,7 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             threads,
             steps,
             model,
+            walls,
             settle_steps,
             spin_steps,
             warm_steps,
@@ -170,6 +184,24 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                         w
                     }
                 };
+                if let Walls::Mesh = walls {
+                    // the same particles (ids, positions, velocities, spins)
+                    // in the rotating mesh drum; springs start anew
+                    let mut m = drum.mesh_world(DrumModel::Hooke, drum.drum_mesh(72, 24, 0.004));
+                    for p in w.particles() {
+                        m.add_particle(dem::ParticleInit {
+                            id: p.id,
+                            position: p.position.into(),
+                            velocity: p.velocity.into(),
+                            omega: p.omega.into(),
+                            radius: p.radius,
+                            species: p.species,
+                            tag: p.tag,
+                        });
+                    }
+                    drum.spin(&mut m, drum.omega);
+                    w = m;
+                }
                 drum.use_model(&mut w, dm)?;
                 Driver::new().run(&mut w, Some(warm_steps))?;
                 let prep = t0.elapsed().as_secs_f64();
@@ -199,7 +231,7 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                 let wall = t1.elapsed().as_secs_f64();
                 let rate = (w.len() as f64 * steps as f64) / wall;
                 println!(
-                    "bench drum model={model:?} threads={nthreads} particles={} steps={steps} dt={:e} prep_s={prep:.2} timed_s={wall:.3} rebuilds={} touching_pairs={} list_pairs={} remote_fraction={:.3}",
+                    "bench drum model={model:?} walls={walls:?} threads={nthreads} particles={} steps={steps} dt={:e} prep_s={prep:.2} timed_s={wall:.3} rebuilds={} touching_pairs={} list_pairs={} remote_fraction={:.3}",
                     w.len(),
                     w.dt(),
                     w.rebuilds() - rebuilds0,

@@ -171,9 +171,15 @@ pub struct World<D: Dim> {
     /// feature key). Empty (not one empty list per particle) when the world
     /// has no such wall.
     pub(crate) feat: Vec<Vec<FeatureContact<D>>>,
-    /// Per particle, the (wall, feature) candidates of the last refresh,
-    /// sorted (the features within skin of it; see `wall_cand`).
-    pub(crate) feat_cand: Vec<Vec<(u32, u32)>>,
+    /// Per particle, the (wall, feature, distance) candidates of the last
+    /// refresh, sorted (the features within skin of it; see `wall_cand`).
+    /// A feature at distance d then is farther than d − (how far the
+    /// particle has moved since) − (how far the wall has moved since) now:
+    /// only the features that may touch are tested at each step.
+    pub(crate) feat_cand: Vec<Vec<(u32, u32, f64)>>,
+    /// Per wall, how far its geometry has moved since its candidates were
+    /// found ([`crate::Wall::moved_since_mark`]), as of this step.
+    pub(crate) wall_moved: Vec<f64>,
     pub(crate) nl: VerletList,
     pub(crate) walls: Vec<Box<dyn Wall<D>>>,
     /// The periodic cell, its controller and energy ledger (`None`: open space).

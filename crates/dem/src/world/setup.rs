@@ -38,6 +38,7 @@ impl<D: Dim> World<D> {
             wall_cand: vec![],
             feat: vec![],
             feat_cand: vec![],
+            wall_moved: vec![],
             nl: VerletList::default(),
             walls: vec![],
             cell: None,
@@ -182,6 +183,7 @@ impl<D: Dim> World<D> {
         self.flush_kick();
         self.walls.push(wall);
         self.wall_species.push(species);
+        self.wall_moved.push(0.0);
         self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
         self.wall_touch = vec![0; self.len() * self.walls.len()];
         self.resize_wall_slots();

@@ -66,9 +66,10 @@ impl<D: Dim> World<D> {
             for k in 0..self.len() {
                 let cand = self.feat_cand.get(k).map_or(&[][..], |c| &c[..]);
                 e.u64(cand.len() as u64);
-                for &(w, f) in cand {
+                for &(w, f, dist) in cand {
                     e.u32(w);
                     e.u32(f);
+                    e.f64(dist);
                 }
                 let fc = self.feat.get(k).map_or(&[][..], |c| &c[..]);
                 e.u64(fc.len() as u64);
@@ -187,12 +188,13 @@ impl<D: Dim> World<D> {
                 for _ in 0..nc {
                     let w = d.u32("mesh candidates")?;
                     let f = d.u32("mesh candidates")?;
+                    let dist = d.f64("mesh candidates")?;
                     if w as usize >= nw || !self.walls[w as usize].multi_contact() {
                         return Err(mismatch(format!(
                             "a mesh candidate of wall {w}, not a mesh"
                         )));
                     }
-                    cand.push((w, f));
+                    cand.push((w, f, dist));
                 }
                 feat_cand.push(cand);
                 let nf = count(&mut d, "mesh contacts")?;

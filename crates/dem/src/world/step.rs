@@ -32,10 +32,10 @@ impl<D: Dim> World<D> {
         // a wall whose geometry moved skin/2 since its candidates were found
         // (a rotating mesh) needs them anew, with the particles' skin/2 budget
         // reset too: one full rebuild
-        let walls_moved = self
-            .walls
-            .iter()
-            .any(|w| w.moved_since_mark() > 0.5 * self.skin);
+        for (m, w) in self.wall_moved.iter_mut().zip(&self.walls) {
+            *m = w.moved_since_mark();
+        }
+        let walls_moved = self.wall_moved.iter().any(|&m| m > 0.5 * self.skin);
         let dt = self.cfg.dt;
         let half = 0.5 * dt;
         let g = self.cfg.gravity;

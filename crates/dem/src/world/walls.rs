@@ -68,7 +68,7 @@ impl<D: Dim> World<D> {
                     for &wi in &multi {
                         buf.clear();
                         walls[wi].candidates(x[k], r[k] + margin, &mut buf);
-                        out.extend(buf.iter().map(|&f| (wi as u32, f)));
+                        out.extend(buf.iter().map(|&(f, d)| (wi as u32, f, d)));
                     }
                     out
                 })
@@ -77,6 +77,7 @@ impl<D: Dim> World<D> {
         for w in &mut self.walls {
             w.mark_candidates();
         }
+        self.wall_moved.iter_mut().for_each(|m| *m = 0.0);
         for k in 0..self.len() {
             for wi in 0..nw {
                 let s = k * nw + wi;
@@ -173,6 +174,7 @@ impl<D: Dim> World<D> {
         let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
         let mut probes = Vec::new();
         let mut feats = Vec::new();
+        let mut new: Vec<FeatureContact<D>> = Vec::new();
         for o in 0..fb.len() {
             let p = p0 + o;
             let cands = &self.feat_cand[p];
@@ -180,15 +182,27 @@ impl<D: Dim> World<D> {
                 fc[o].clear();
                 continue;
             }
-            let old = std::mem::take(&mut fc[o]);
-            let mut new: Vec<FeatureContact<D>> = Vec::with_capacity(old.len());
+            new.clear();
+            // (a periodic cell's affine drift is not in x − x_ref: test all)
+            let moved = if self.cell.is_some() {
+                f64::INFINITY
+            } else {
+                (x[p] - self.x_ref[p]).norm()
+            };
             let mut i = 0;
             while i < cands.len() {
                 let wi = cands[i].0;
+                // features that cannot be within r yet are not tested
+                let reach = r[p] + moved + self.wall_moved[wi as usize];
                 feats.clear();
                 while i < cands.len() && cands[i].0 == wi {
-                    feats.push(cands[i].1);
+                    if cands[i].2 < reach {
+                        feats.push(cands[i].1);
+                    }
                     i += 1;
+                }
+                if feats.is_empty() {
+                    continue;
                 }
                 probes.clear();
                 self.walls[wi as usize].probe_features(x[p], r[p], &feats, &mut probes);
@@ -202,33 +216,58 @@ impl<D: Dim> World<D> {
                     sliding: false,
                 }));
             }
-            if new.is_empty() {
-                fc[o] = new;
-                continue;
-            }
-            // springs: the same feature first, then an adjacent one
-            let mut claimed = vec![false; old.len()];
-            let mut has = vec![false; new.len()];
-            for (a, c) in new.iter_mut().enumerate() {
-                if let Some(b) = old
-                    .iter()
-                    .position(|q| q.wall == c.wall && q.feature == c.feature)
-                {
-                    c.hist = old[b].hist;
-                    claimed[b] = true;
-                    has[a] = true;
+            let old = &fc[o];
+            if !new.is_empty() && !old.is_empty() {
+                // springs: the same feature first, then an adjacent one (a
+                // particle has a handful of contacts: bit sets, no allocation)
+                let mut claimed = vec![false; if old.len() > 64 { old.len() } else { 0 }];
+                let mut claimed_bits = 0u64;
+                let mut is_claimed = |b: usize, set: bool| -> bool {
+                    if b < 64 && claimed.is_empty() {
+                        let was = claimed_bits >> b & 1 != 0;
+                        if set {
+                            claimed_bits |= 1 << b;
+                        }
+                        was
+                    } else {
+                        let was = claimed[b];
+                        if set {
+                            claimed[b] = true;
+                        }
+                        was
+                    }
+                };
+                // (which new contacts found their own feature: a bit each, or
+                // a list past 64)
+                let mut has = vec![false; if new.len() > 64 { new.len() } else { 0 }];
+                let mut has_bits = 0u64;
+                for (a, c) in new.iter_mut().enumerate() {
+                    if let Some(b) = old
+                        .iter()
+                        .position(|q| q.wall == c.wall && q.feature == c.feature)
+                    {
+                        c.hist = old[b].hist;
+                        is_claimed(b, true);
+                        if has.is_empty() {
+                            has_bits |= 1 << a;
+                        } else {
+                            has[a] = true;
+                        }
+                    }
                 }
-            }
-            for (a, c) in new.iter_mut().enumerate() {
-                if has[a] {
-                    continue;
-                }
-                let wall = &self.walls[c.wall as usize];
-                if let Some(b) = (0..old.len()).find(|&b| {
-                    !claimed[b] && old[b].wall == c.wall && wall.adjacent(old[b].feature, c.feature)
-                }) {
-                    c.hist = old[b].hist;
-                    claimed[b] = true;
+                for (a, c) in new.iter_mut().enumerate() {
+                    if (has.is_empty() && has_bits >> a & 1 != 0) || (!has.is_empty() && has[a]) {
+                        continue;
+                    }
+                    let wall = &self.walls[c.wall as usize];
+                    if let Some(b) = (0..old.len()).find(|&b| {
+                        old[b].wall == c.wall
+                            && !is_claimed(b, false)
+                            && wall.adjacent(old[b].feature, c.feature)
+                    }) {
+                        c.hist = old[b].hist;
+                        is_claimed(b, true);
+                    }
                 }
             }
             for c in new.iter_mut() {
@@ -262,8 +301,12 @@ impl<D: Dim> World<D> {
                 c.force = out.force;
                 c.sliding = out.sliding;
             }
-            tch[o] = 1;
-            fc[o] = new;
+            if !new.is_empty() {
+                tch[o] = 1;
+            }
+            // (the particle's own buffer is reused: no allocation per step)
+            fc[o].clear();
+            fc[o].extend_from_slice(&new);
         }
     }
 
