@@ -1,6 +1,7 @@
 //! `analysis` — pure functions on particle data (no engine, no pipeline):
 //! curve fits through argmin, diffusion coefficients from displacements,
-//! kiln mixing measures, the tensor method for 2D contact stress,
+//! kiln mixing measures, the stirrer's measures (`stirrer`: Γ, τ_mix, MSD,
+//! VACF), the tensor method for 2D contact stress,
 //! fabric and force anisotropies (`fabric`, shared by the Kruyt and Azéma
 //! studies), and the summary of biaxial tests with the Horne and Bishop
 //! friction correlations (`biaxial`).
@@ -16,5 +17,6 @@ pub mod diffusion;
 pub mod fabric;
 pub mod fit;
 pub mod mixing;
+pub mod stirrer;
 
 pub use fit::{Fit1, FitError, LineFit, fit_one_parameter, linear_fit, power_law_exponent};

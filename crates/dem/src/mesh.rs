@@ -443,6 +443,191 @@ impl TriangleMesh {
     }
 }
 
+/// A single-flight helicoid screw flight with thickness, as a closed
+/// triangle mesh (MercuryDPM's `Screw` as a mesh; the stirrer's screw, spec
+/// §3 B.1). The axis is +y through the origin; the flight's mid-surface is
+/// y = `y0` + `pitch` φ / 2π for φ ∈ [0, 2π `turns`], at the points
+/// (ρ cos φ, y, −h ρ sin φ) for ρ ∈ [`r_inner`, `r_outer`], with h = +1
+/// (right-handed: y rises as φ turns counter-clockwise seen from +y) or −1.
+/// The flight is `thickness` thick along y. `segments_per_turn` × `radial`
+/// quads per surface; top, bottom, inner and outer rims and both ends close
+/// it, with outward normals (right-handed vertex order).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Helicoid {
+    pub r_inner: f64,
+    pub r_outer: f64,
+    pub pitch: f64,
+    pub thickness: f64,
+    pub y0: f64,
+    pub turns: f64,
+    pub right_handed: bool,
+    pub segments_per_turn: usize,
+    pub radial: usize,
+}
+
+impl Helicoid {
+    /// Every problem with the parameters, one sentence each.
+    pub fn problems(&self) -> Vec<String> {
+        let mut p = vec![];
+        if !(self.r_inner >= 0.0 && self.r_outer > self.r_inner) {
+            p.push(format!(
+                "the flight's radii must satisfy 0 ≤ inner < outer (inner {}, outer {})",
+                self.r_inner, self.r_outer
+            ));
+        }
+        if !(self.pitch > 0.0) {
+            p.push(format!("the pitch must be positive ({})", self.pitch));
+        }
+        if !(self.thickness > 0.0 && self.thickness < self.pitch) {
+            p.push(format!(
+                "the thickness must be positive and below the pitch ({} vs pitch {})",
+                self.thickness, self.pitch
+            ));
+        }
+        if !(self.turns > 0.0) || !self.y0.is_finite() {
+            p.push(format!(
+                "the flight needs turns > 0 and a finite start (turns {}, y0 {})",
+                self.turns, self.y0
+            ));
+        }
+        if self.segments_per_turn < 8 || self.radial < 1 {
+            p.push(format!(
+                "at least 8 segments per turn and 1 radial segment ({} and {})",
+                self.segments_per_turn, self.radial
+            ));
+        }
+        p
+    }
+
+    /// The height of the flight's mid-surface at angle φ (0 at the start).
+    pub fn mid_height(&self, phi: f64) -> f64 {
+        self.y0 + self.pitch * phi / std::f64::consts::TAU
+    }
+
+    /// The closed mesh.
+    pub fn mesh(&self) -> Result<TriangleMesh, MeshError> {
+        let problems = self.problems();
+        if !problems.is_empty() {
+            return Err(MeshError { problems });
+        }
+        let nphi = ((self.turns * self.segments_per_turn as f64).ceil() as usize).max(1);
+        let nr = self.radial;
+        let hand = if self.right_handed { 1.0 } else { -1.0 };
+        let phi_max = std::f64::consts::TAU * self.turns;
+        let mut v: Vec<[f64; 3]> = Vec::with_capacity(2 * (nr + 1) * (nphi + 1));
+        // layer 0 bottom, 1 top; index (layer, i radial, k angular)
+        let id =
+            |layer: usize, i: usize, k: usize| ((layer * (nphi + 1) + k) * (nr + 1) + i) as u32;
+        for layer in 0..2 {
+            let dy = (layer as f64 - 0.5) * self.thickness;
+            for k in 0..=nphi {
+                let phi = phi_max * k as f64 / nphi as f64;
+                let y = self.mid_height(phi) + dy;
+                for i in 0..=nr {
+                    let rho = self.r_inner + (self.r_outer - self.r_inner) * i as f64 / nr as f64;
+                    v.push([rho * phi.cos(), y, -hand * rho * phi.sin()]);
+                }
+            }
+        }
+        let mut t: Vec<[u32; 3]> = vec![];
+        // a quad a-b-c-d (counter-clockwise seen from outside) as two triangles
+        let mut quad = |a: u32, b: u32, c: u32, d: u32, flip: bool| {
+            if flip {
+                t.push([a, c, b]);
+                t.push([a, d, c]);
+            } else {
+                t.push([a, b, c]);
+                t.push([a, c, d]);
+            }
+        };
+        // for a right-handed flight, (radial, angular) is the orientation of
+        // the top surface seen from above; a left-handed one mirrors z
+        let lh = !self.right_handed;
+        for k in 0..nphi {
+            for i in 0..nr {
+                quad(
+                    id(1, i, k),
+                    id(1, i + 1, k),
+                    id(1, i + 1, k + 1),
+                    id(1, i, k + 1),
+                    lh,
+                );
+                quad(
+                    id(0, i, k),
+                    id(0, i, k + 1),
+                    id(0, i + 1, k + 1),
+                    id(0, i + 1, k),
+                    lh,
+                );
+            }
+            // outer and inner rims
+            quad(
+                id(0, nr, k),
+                id(0, nr, k + 1),
+                id(1, nr, k + 1),
+                id(1, nr, k),
+                lh,
+            );
+            quad(
+                id(0, 0, k),
+                id(1, 0, k),
+                id(1, 0, k + 1),
+                id(0, 0, k + 1),
+                lh,
+            );
+        }
+        // the two ends
+        for i in 0..nr {
+            quad(
+                id(0, i, 0),
+                id(0, i + 1, 0),
+                id(1, i + 1, 0),
+                id(1, i, 0),
+                lh,
+            );
+            quad(
+                id(0, i, nphi),
+                id(1, i, nphi),
+                id(1, i + 1, nphi),
+                id(0, i + 1, nphi),
+                lh,
+            );
+        }
+        TriangleMesh::new(v, t)
+    }
+}
+
+/// The outer surface of a circular cylinder about +y through the origin
+/// (a shaft), `segments` around, from y0 to y1, with flat ends, outward
+/// normals.
+pub fn shaft(radius: f64, y0: f64, y1: f64, segments: usize) -> Result<TriangleMesh, MeshError> {
+    let mut problems = vec![];
+    if !(radius > 0.0) || !(y1 > y0) || segments < 8 {
+        problems.push(format!(
+            "a shaft needs radius > 0, y1 > y0 and at least 8 segments ({radius}, {y0}..{y1}, {segments})"
+        ));
+        return Err(MeshError { problems });
+    }
+    let mut v = vec![[0.0, y0, 0.0], [0.0, y1, 0.0]];
+    for y in [y0, y1] {
+        for k in 0..segments {
+            let a = std::f64::consts::TAU * k as f64 / segments as f64;
+            v.push([radius * a.cos(), y, -radius * a.sin()]);
+        }
+    }
+    let ring = |end: usize, k: usize| (2 + end * segments + k % segments) as u32;
+    let mut t = vec![];
+    for k in 0..segments {
+        let (a, b) = (ring(0, k), ring(0, k + 1));
+        let (c, d) = (ring(1, k + 1), ring(1, k));
+        t.push([a, b, c]);
+        t.push([a, c, d]);
+        t.push([0, b, a]);
+        t.push([1, d, c]);
+    }
+    TriangleMesh::new(v, t)
+}
+
 /// A triangle mesh placed in the world with a rigid pose and motion.
 #[derive(Clone, Debug)]
 pub struct MeshWall {
@@ -796,6 +981,104 @@ mod tests {
             }
             assert!(got.windows(2).all(|w| w[0] < w[1]));
         }
+    }
+
+    /// (closed and consistently oriented: every directed edge once, its
+    /// reverse once; the enclosed volume by the divergence theorem)
+    fn closed_volume(m: &TriangleMesh) -> f64 {
+        let mut directed = std::collections::BTreeMap::new();
+        let mut vol = 0.0;
+        let v: Vec<V3> = m.vertices().map(V3::from).collect();
+        for t in m.triangles() {
+            for k in 0..3 {
+                *directed.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
+            }
+            let [a, b, c] = t.map(|i| v[i as usize]);
+            vol += a.dot(&b.cross(&c)) / 6.0;
+        }
+        for (&(a, b), &n) in &directed {
+            assert_eq!(n, 1, "edge {a}-{b} twice in one direction");
+            assert_eq!(directed.get(&(b, a)), Some(&1), "edge {a}-{b} not closed");
+        }
+        vol
+    }
+
+    #[test]
+    fn a_helicoid_is_closed_outward_and_has_the_flight_volume() {
+        for right_handed in [true, false] {
+            let h = Helicoid {
+                r_inner: 0.0125,
+                r_outer: 0.064115,
+                pitch: 0.12823,
+                thickness: 0.002,
+                y0: 0.005,
+                turns: 4.0,
+                right_handed,
+                segments_per_turn: 64,
+                radial: 8,
+            };
+            let m = h.mesh().unwrap();
+            // outward normals: positive volume; the flight is an annulus
+            // swept along the helix with a vertical thickness: volume
+            // π (R² − r²) × thickness × turns for a round annulus
+            let vol = closed_volume(&m);
+            let want = std::f64::consts::PI
+                * (h.r_outer.powi(2) - h.r_inner.powi(2))
+                * h.thickness
+                * h.turns;
+            // (the annulus is a 64-gon: area factor sin θ / θ, θ = 2π/64)
+            let theta = std::f64::consts::TAU / 64.0;
+            let chord = theta.sin() / theta;
+            assert!((vol / (want * chord) - 1.0).abs() < 1e-3, "{vol} vs {want}");
+            // every vertex on a surface y = y0 + P φ/2π ± t/2, with φ
+            // counter-clockwise seen from +y for a right-handed flight
+            let hand = if right_handed { 1.0 } else { -1.0 };
+            for p in m.vertices() {
+                let rho = (p[0] * p[0] + p[2] * p[2]).sqrt();
+                assert!(rho >= h.r_inner * (1.0 - 1e-12) && rho <= h.r_outer * (1.0 + 1e-12));
+                let phi = (-hand * p[2]).atan2(p[0]);
+                let on = [-0.5, 0.5].iter().any(|side| {
+                    let turns =
+                        (p[1] - h.y0 - side * h.thickness) / h.pitch - phi / std::f64::consts::TAU;
+                    (turns - turns.round()).abs() < 1e-9
+                });
+                assert!(on, "vertex {p:?} is on neither surface");
+            }
+            // a sphere just above the top surface touches it once, on a face
+            let q = V3::new(
+                0.0,
+                h.mid_height(std::f64::consts::FRAC_PI_2) + 0.003,
+                -hand * 0.04,
+            );
+            let mut cand = vec![];
+            m.near(q, 0.0025, &mut cand);
+            let mut out = vec![];
+            m.contacts(q, 0.0025, &cand, &mut out);
+            assert_eq!(out.len(), 1, "{out:?}");
+            assert!(matches!(out[0].0, Feature::Face(_)), "{out:?}");
+        }
+        let mut bad = Helicoid {
+            r_inner: 0.07,
+            r_outer: 0.06,
+            pitch: 0.1,
+            thickness: 0.2,
+            y0: 0.0,
+            turns: 1.0,
+            right_handed: true,
+            segments_per_turn: 4,
+            radial: 1,
+        };
+        assert_eq!(bad.problems().len(), 3, "{:?}", bad.problems());
+        bad.r_outer = 0.08;
+        assert!(bad.mesh().is_err());
+    }
+
+    #[test]
+    fn a_shaft_is_closed_and_outward() {
+        let m = shaft(0.0125, 0.0, 0.55, 48).unwrap();
+        let vol = closed_volume(&m);
+        let poly = 0.5 * 48.0 * (std::f64::consts::TAU / 48.0).sin() * 0.0125f64.powi(2) * 0.55;
+        assert!((vol / poly - 1.0).abs() < 1e-9, "{vol} vs {poly}");
     }
 
     #[test]
