@@ -332,7 +332,9 @@ mod tests {
         let d = ReferenceDrum::default();
         let m = d.drum_mesh(72, 24, 0.004);
         let mantle = 72 * 24 * 2;
-        assert!(m.triangles().len() > mantle);
+        // caps: a fan of 6, then rings of 6, 13, 19, 25, 31, 38, 44, 50, 57
+        // points and the mantle's rim of 72, zipped: 638 triangles each
+        assert_eq!(m.triangles().len(), mantle + 2 * 638);
         // closed: every edge has exactly two triangles
         let mut edges = std::collections::BTreeMap::new();
         for t in m.triangles() {
