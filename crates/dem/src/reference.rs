@@ -122,7 +122,9 @@ impl ReferenceDrum {
     }
 
     /// Empty drum with walls at rest, for `model`.
-    pub fn world(&self, model: DrumModel) -> World<Dim3> {
+    /// The drum's world without walls: the contact model, Δt, gravity and
+    /// the 0.5 mm skin of the LIGGGHTS deck.
+    fn empty_world(&self, model: DrumModel) -> World<Dim3> {
         let (table, contact, dt, mats) = self.contact(model);
         let cfg = WorldConfig::<Dim3> {
             dt,
@@ -131,7 +133,11 @@ impl ReferenceDrum {
             skin: Some(0.0005),
             ..Default::default()
         };
-        let mut w = World::new(cfg, table, mats);
+        World::new(cfg, table, mats)
+    }
+
+    pub fn world(&self, model: DrumModel) -> World<Dim3> {
+        let mut w = self.empty_world(model);
         let o = Vector3::zeros();
         let x = Vector3::new(1.0, 0.0, 0.0);
         w.add_wall(Box::new(Cylinder::<Dim3>::new(o, x, self.radius)), 1);
@@ -240,15 +246,7 @@ impl ReferenceDrum {
     /// ([`ReferenceDrum::drum_mesh`]) instead of the analytic cylinder and
     /// end planes; [`ReferenceDrum::spin`] rotates the mesh itself.
     pub fn mesh_world(&self, model: DrumModel, mesh: TriangleMesh) -> World<Dim3> {
-        let (table, contact, dt, mats) = self.contact(model);
-        let cfg = WorldConfig::<Dim3> {
-            dt,
-            gravity: Vector3::new(0.0, 0.0, -9.81),
-            contact,
-            skin: Some(0.0005),
-            ..Default::default()
-        };
-        let mut w = World::new(cfg, table, mats);
+        let mut w = self.empty_world(model);
         w.add_wall(Box::new(MeshWall::new(std::sync::Arc::new(mesh))), 1);
         w
     }

@@ -208,42 +208,49 @@ impl<D: Dim> World<D> {
                     continue;
                 }
                 if let Some(pr) = self.walls[wi].probe(self.x[k], self.r[k]) {
-                    let fnm = s.force.dot(pr.normal);
-                    let ft = s.force - pr.normal * fnm;
-                    let a = self.r[k] - 0.5 * pr.delta;
-                    out.push(ContactState {
-                        i: self.id[k],
-                        j: None,
-                        wall: Some(wi as u32),
-                        point: (self.x[k] - pr.normal * a).to3(),
-                        normal: pr.normal.to3(),
-                        branch: (pr.normal * (-2.0 * a)).to3(),
-                        overlap: pr.delta,
-                        fn_mag: fnm,
-                        ft: ft.to3(),
-                        sliding: s.flags & 2 != 0,
-                    });
+                    out.push(self.wall_contact_state(
+                        k,
+                        wi as u32,
+                        pr.normal,
+                        pr.delta,
+                        s.force,
+                        s.flags & 2 != 0,
+                    ));
                 }
             }
             for c in self.feat.get(k).into_iter().flatten() {
-                let fnm = c.force.dot(c.normal);
-                let ft = c.force - c.normal * fnm;
-                let a = self.r[k] - 0.5 * c.delta;
-                out.push(ContactState {
-                    i: self.id[k],
-                    j: None,
-                    wall: Some(c.wall),
-                    point: (self.x[k] - c.normal * a).to3(),
-                    normal: c.normal.to3(),
-                    branch: (c.normal * (-2.0 * a)).to3(),
-                    overlap: c.delta,
-                    fn_mag: fnm,
-                    ft: ft.to3(),
-                    sliding: c.sliding,
-                });
+                out.push(self.wall_contact_state(k, c.wall, c.normal, c.delta, c.force, c.sliding));
             }
         }
         out
+    }
+
+    /// A wall contact of particle `k` as it leaves the engine (the point
+    /// midway through the overlap, as the force law sees it).
+    fn wall_contact_state(
+        &self,
+        k: usize,
+        wall: u32,
+        normal: D::V,
+        delta: f64,
+        force: D::V,
+        sliding: bool,
+    ) -> ContactState {
+        let fnm = force.dot(normal);
+        let ft = force - normal * fnm;
+        let a = self.r[k] - 0.5 * delta;
+        ContactState {
+            i: self.id[k],
+            j: None,
+            wall: Some(wall),
+            point: (self.x[k] - normal * a).to3(),
+            normal: normal.to3(),
+            branch: (normal * (-2.0 * a)).to3(),
+            overlap: delta,
+            fn_mag: fnm,
+            ft: ft.to3(),
+            sliding,
+        }
     }
 
     /// Translational + rotational kinetic energy (fixed-order sum).

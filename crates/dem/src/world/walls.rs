@@ -2,7 +2,7 @@
 //! block of particles, and moving walls.
 
 use super::World;
-use crate::contact::{ContactInput, contact_force};
+use crate::contact::{ContactInput, ContactOutput, contact_force};
 use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
 use rayon::prelude::*;
@@ -106,7 +106,7 @@ impl<D: Dim> World<D> {
     ) {
         let nw = self.walls.len();
         let len = fb.len();
-        let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
+        let (x, r) = (&self.x, &self.r);
         for (wi, wall) in self.walls.iter().enumerate() {
             let cand = &self.wall_cand[wi];
             let lo = cand.partition_point(|&k| (k as usize) < p0);
@@ -122,37 +122,60 @@ impl<D: Dim> World<D> {
                     continue;
                 };
                 let slot = &mut wc[o * nw + wi];
-                if pr.delta > self.cfg.max_overlap_fraction * r[p] && bad.is_none() {
-                    *bad = Some((p, pr.delta / r[p]));
-                }
-                let a = r[p] - 0.5 * pr.delta;
-                let xc = x[p] - pr.normal * a;
-                let vc = v[p] - D::cross_av(w[p] * a, pr.normal) - wall.velocity_at(xc);
-                let par = self
-                    .table
-                    .get(self.species[p] as usize, self.wall_species[wi] as usize);
-                let input = ContactInput::<D> {
-                    n: pr.normal,
-                    delta: pr.delta,
-                    vc,
-                    mstar: 1.0 / self.inv_m[p],
-                    rstar: r[p],
-                };
-                let out = contact_force::<D, HERTZ>(
-                    par,
-                    &self.cfg.contact,
-                    self.cfg.dt,
-                    &input,
+                let out = self.wall_contact::<HERTZ>(
+                    p,
+                    wi,
+                    pr.normal,
+                    pr.delta,
                     &mut slot.hist,
+                    (&mut fb[o], &mut tb[o]),
+                    bad,
                 );
-                fb[o] += out.force;
-                tb[o] += D::cross_vv(pr.normal, out.ft) * (-a);
                 slot.force = out.force;
                 slot.flags = 1 | ((out.sliding as u8) << 1);
                 tw[o * nw + wi] = 1;
                 tch[o] = 1;
             }
         }
+    }
+
+    /// One particle–wall contact (either kind of wall): the force law at the
+    /// contact point midway through the overlap, with the wall's surface
+    /// velocity there; adds force and torque to the particle's sums and
+    /// flags an overlap beyond the blow-up criterion.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn wall_contact<const HERTZ: bool>(
+        &self,
+        p: usize,
+        wi: usize,
+        normal: D::V,
+        delta: f64,
+        hist: &mut D::V,
+        (f, t): (&mut D::V, &mut D::A),
+        bad: &mut Option<(usize, f64)>,
+    ) -> ContactOutput<D> {
+        let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
+        if delta > self.cfg.max_overlap_fraction * r[p] && bad.is_none() {
+            *bad = Some((p, delta / r[p]));
+        }
+        let a = r[p] - 0.5 * delta;
+        let xc = x[p] - normal * a;
+        let vc = v[p] - D::cross_av(w[p] * a, normal) - self.walls[wi].velocity_at(xc);
+        let par = self
+            .table
+            .get(self.species[p] as usize, self.wall_species[wi] as usize);
+        let input = ContactInput::<D> {
+            n: normal,
+            delta,
+            vc,
+            mstar: 1.0 / self.inv_m[p],
+            rstar: r[p],
+        };
+        let out = contact_force::<D, HERTZ>(par, &self.cfg.contact, self.cfg.dt, &input, hist);
+        *f += out.force;
+        *t += D::cross_vv(normal, out.ft) * (-a);
+        out
     }
 
     /// Contacts of the particles `p0..p0 + fb.len()` with the features of
@@ -171,7 +194,7 @@ impl<D: Dim> World<D> {
         fc: &mut [Vec<FeatureContact<D>>],
         bad: &mut Option<(usize, f64)>,
     ) {
-        let (x, v, w, r) = (&self.x, &self.v, &self.w, &self.r);
+        let (x, r) = (&self.x, &self.r);
         let mut probes = Vec::new();
         let mut feats = Vec::new();
         let mut new: Vec<FeatureContact<D>> = Vec::new();
@@ -271,33 +294,15 @@ impl<D: Dim> World<D> {
                 }
             }
             for c in new.iter_mut() {
-                let wall = &self.walls[c.wall as usize];
-                if c.delta > self.cfg.max_overlap_fraction * r[p] && bad.is_none() {
-                    *bad = Some((p, c.delta / r[p]));
-                }
-                let a = r[p] - 0.5 * c.delta;
-                let xc = x[p] - c.normal * a;
-                let vc = v[p] - D::cross_av(w[p] * a, c.normal) - wall.velocity_at(xc);
-                let par = self.table.get(
-                    self.species[p] as usize,
-                    self.wall_species[c.wall as usize] as usize,
-                );
-                let input = ContactInput::<D> {
-                    n: c.normal,
-                    delta: c.delta,
-                    vc,
-                    mstar: 1.0 / self.inv_m[p],
-                    rstar: r[p],
-                };
-                let out = contact_force::<D, HERTZ>(
-                    par,
-                    &self.cfg.contact,
-                    self.cfg.dt,
-                    &input,
+                let out = self.wall_contact::<HERTZ>(
+                    p,
+                    c.wall as usize,
+                    c.normal,
+                    c.delta,
                     &mut c.hist,
+                    (&mut fb[o], &mut tb[o]),
+                    bad,
                 );
-                fb[o] += out.force;
-                tb[o] += D::cross_vv(c.normal, out.ft) * (-a);
                 c.force = out.force;
                 c.sliding = out.sliding;
             }
