@@ -222,7 +222,10 @@ impl Observer for Progress {
         }
         let line = match o {
             Outcome::Ran => format!("done   {id}"),
-            Outcome::Cached => format!("cached {id}"),
+            // up-to-date tasks are counted, not listed (the last line says
+            // how many; `repro status` lists them): a no-op run of 100,000
+            // tasks printed 100,000 lines
+            Outcome::Cached => return,
             Outcome::Failed(e) => format!("FAILED {id}: {}", e.lines().next().unwrap_or("")),
             Outcome::Skipped(why) => format!("skip   {id} ({why})"),
         };
