@@ -198,9 +198,11 @@ fn names_positions(text: &str, file: &str, problems: usize) {
 
 fn scenario_seeds() -> Vec<String> {
     let dir = root().join("experiments/scenarios");
+    // the scenario files (not the meshes/ they refer to)
     let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
         .collect();
     v.sort();
     v.iter()
