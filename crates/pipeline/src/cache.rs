@@ -358,12 +358,6 @@ impl Stored {
             Stored::Outputs(o) => o,
         }
     }
-    pub fn into_outputs(self) -> BTreeMap<String, String> {
-        match self {
-            Stored::Record(r) => r.outputs,
-            Stored::Outputs(o) => o,
-        }
-    }
 }
 
 impl Cache {

@@ -198,6 +198,9 @@ impl<D: Dim> World<D> {
         let mut probes = Vec::new();
         let mut feats = Vec::new();
         let mut new: Vec<FeatureContact<D>> = Vec::new();
+        // (scratch of the block, reused by every particle: which old
+        // contacts gave away their spring, which new ones kept their own)
+        let (mut claimed, mut own) = (Vec::new(), Vec::new());
         for o in 0..fb.len() {
             let p = p0 + o;
             let cands = &self.feat_cand[p];
@@ -241,55 +244,33 @@ impl<D: Dim> World<D> {
             }
             let old = &fc[o];
             if !new.is_empty() && !old.is_empty() {
-                // springs: the same feature first, then an adjacent one (a
-                // particle has a handful of contacts: bit sets, no allocation)
-                let mut claimed = vec![false; if old.len() > 64 { old.len() } else { 0 }];
-                let mut claimed_bits = 0u64;
-                let mut is_claimed = |b: usize, set: bool| -> bool {
-                    if b < 64 && claimed.is_empty() {
-                        let was = claimed_bits >> b & 1 != 0;
-                        if set {
-                            claimed_bits |= 1 << b;
-                        }
-                        was
-                    } else {
-                        let was = claimed[b];
-                        if set {
-                            claimed[b] = true;
-                        }
-                        was
-                    }
-                };
-                // (which new contacts found their own feature: a bit each, or
-                // a list past 64)
-                let mut has = vec![false; if new.len() > 64 { new.len() } else { 0 }];
-                let mut has_bits = 0u64;
+                // springs: the same feature first, then an adjacent one
+                claimed.clear();
+                claimed.resize(old.len(), false);
+                own.clear();
+                own.resize(new.len(), false);
                 for (a, c) in new.iter_mut().enumerate() {
                     if let Some(b) = old
                         .iter()
                         .position(|q| q.wall == c.wall && q.feature == c.feature)
                     {
                         c.hist = old[b].hist;
-                        is_claimed(b, true);
-                        if has.is_empty() {
-                            has_bits |= 1 << a;
-                        } else {
-                            has[a] = true;
-                        }
+                        claimed[b] = true;
+                        own[a] = true;
                     }
                 }
                 for (a, c) in new.iter_mut().enumerate() {
-                    if (has.is_empty() && has_bits >> a & 1 != 0) || (!has.is_empty() && has[a]) {
+                    if own[a] {
                         continue;
                     }
                     let wall = &self.walls[c.wall as usize];
                     if let Some(b) = (0..old.len()).find(|&b| {
-                        old[b].wall == c.wall
-                            && !is_claimed(b, false)
+                        !claimed[b]
+                            && old[b].wall == c.wall
                             && wall.adjacent(old[b].feature, c.feature)
                     }) {
                         c.hist = old[b].hist;
-                        is_claimed(b, true);
+                        claimed[b] = true;
                     }
                 }
             }
