@@ -195,12 +195,6 @@ impl TriangleMesh {
     pub fn triangles(&self) -> &[[u32; 3]] {
         &self.triangles
     }
-    /// Axis-aligned bounding box of the body-frame geometry.
-    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        let n = &self.nodes[0];
-        ([n.lo.x, n.lo.y, n.lo.z], [n.hi.x, n.hi.y, n.hi.z])
-    }
-
     #[inline]
     fn corners(&self, t: u32) -> [V3; 3] {
         self.corners[t as usize]
@@ -662,9 +656,6 @@ impl MeshWall {
             velocity: V3::from(velocity),
         };
         self
-    }
-    pub fn mesh(&self) -> &TriangleMesh {
-        &self.mesh
     }
     fn to_body(&self, x: V3) -> V3 {
         self.rot.tr_mul(&(x - self.shift))
