@@ -293,9 +293,13 @@ impl VerletList {
         }
     }
 
-    /// Pair index of (i, j) with i < j, if listed.
+    /// Pair index of (i, j) with i < j, if listed (a particle added since
+    /// this list was built has none).
     #[inline]
     pub fn find(&self, i: usize, j: u32) -> Option<usize> {
+        if i + 1 >= self.start.len() {
+            return None;
+        }
         let s = self.start[i] as usize;
         let e = self.start[i + 1] as usize;
         self.j[s..e].binary_search(&j).ok().map(|o| s + o)

@@ -463,3 +463,54 @@ fn settle_through_the_driver_equals_the_former_loop() {
         assert_eq!(a.state_bytes(), b.state_bytes());
     }
 }
+
+/// Particles added to a running world (the stirrer's rain in batches) join
+/// the next list build, and the pairs already in contact keep their
+/// tangential springs: the run is bitwise the one in which the newcomers
+/// were there, untouched, from the start. (Adding particles after a list
+/// build used to index past the old list's rows.)
+#[test]
+fn particles_added_mid_run_keep_the_old_contacts_springs() {
+    // a sliding, spinning pair (a loaded tangential spring) and, far away,
+    // newcomers at rest
+    let slide = |w: &mut World<Dim3>| {
+        w.add_particle(particle(0, [0.0; 3], [0.0, 0.01, 0.0], 0.01));
+        w.add_particle(particle(1, [0.0199, 0.0, 0.0], [0.0, -0.01, 0.0], 0.01));
+    };
+    let newcomers: Vec<ParticleInit<Dim3>> = (0..3)
+        .map(|k| particle(2 + k, [1.0 + 0.1 * k as f64, 0.0, 0.0], [0.0; 3], 0.01))
+        .collect();
+    let cfg = WorldConfig::<Dim3> {
+        dt: 1e-5,
+        ..Default::default()
+    };
+    let mut late = World::new(cfg.clone(), table(1e3, 0.5), vec![mat(), mat()]);
+    slide(&mut late);
+    late.set_record_contacts(true);
+    Driver::new().run(&mut late, Some(200)).unwrap();
+    let spring = late.contacts()[0].ft;
+    assert!(
+        Vector3::from(spring).norm() > 0.0,
+        "the pair's spring is loaded before the newcomers arrive"
+    );
+    for p in newcomers.iter().cloned() {
+        late.add_particle(p);
+    }
+    Driver::new().run(&mut late, Some(300)).unwrap();
+    let mut early = World::new(cfg, table(1e3, 0.5), vec![mat(), mat()]);
+    slide(&mut early);
+    for p in newcomers {
+        early.add_particle(p);
+    }
+    Driver::new().run(&mut early, Some(500)).unwrap();
+    assert_eq!(late.len(), 5);
+    let (a, b) = (late.particles(), early.particles());
+    for (p, q) in a.iter().zip(&b) {
+        assert_eq!(
+            (p.position, p.velocity, p.omega),
+            (q.position, q.velocity, q.omega),
+            "particle {}",
+            p.id
+        );
+    }
+}

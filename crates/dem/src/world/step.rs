@@ -19,7 +19,14 @@ impl<D: Dim> World<D> {
             }
             self.flush_kick();
             self.rebuild();
-            self.compute_forces(false)?;
+            // at the start: the forces of the initial state. Mid-run
+            // (particles or a mesh added since the last step) the last
+            // evaluation's forces still hold for what was there, and a
+            // newcomer's come with the next step's: evaluating here would
+            // give every spring in contact a second increment v_t Δt
+            if self.steps() == 0 {
+                self.compute_forces(false)?;
+            }
         }
         Ok(())
     }
