@@ -72,7 +72,7 @@ pub fn stage_order(study: &dyn Study) -> Result<Vec<&'static str>, Vec<String>> 
 }
 
 /// Grid points: (varying labels, parameter values, replicate).
-fn points(e: &Experiment, grid: &Grid) -> Vec<(Vec<(String, Param)>, u64)> {
+pub(crate) fn points(e: &Experiment, grid: &Grid) -> Vec<(Vec<(String, Param)>, u64)> {
     let nzip = grid.zip.first().map_or(1, |z| z.1.len());
     let mut combos: Vec<Vec<(String, Param)>> = vec![vec![]];
     for (name, vals) in &grid.cartesian {

@@ -607,6 +607,10 @@ fn load_experiment(
                 .collect()
         })
         .unwrap_or_default();
+    // where each value was set (`parameters.x`, `profiles.quick.x`, `grid`,
+    // `profiles.quick.grid`), for the problems of whole grid points
+    let mut set_at: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    let study_at = m.get("study").map_or((1, 1), |n| (n.line, n.col));
     if let Some(n) = m.get("parameters") {
         if let Some(pm) = Map::open(n, "parameters", &mut p) {
             for (k, v) in pm.entries() {
@@ -624,12 +628,16 @@ fn load_experiment(
                 }
                 if let Some(x) = checked_value(d, v, &kp, &mut p) {
                     params.insert(k.name.clone(), x);
+                    set_at.insert(kp.clone(), (v.line, v.col));
                 }
             }
         }
     }
     let grid = match m.get("grid") {
-        Some(n) => read_grid(n, "grid", decl, &mut p),
+        Some(n) => {
+            set_at.insert("grid".into(), (n.line, n.col));
+            read_grid(n, "grid", decl, &mut p)
+        }
         None => Grid {
             replicates: 1,
             ..Default::default()
@@ -658,6 +666,7 @@ fn load_experiment(
                 if let Some(vm) = Map::open(v, &kp, &mut p) {
                     for (pk, pv) in vm.entries() {
                         if pk.name == "grid" {
+                            set_at.insert(format!("{kp}.grid"), (pv.line, pv.col));
                             grid = Some(read_grid(pv, &format!("{kp}.grid"), decl, &mut p));
                             continue;
                         }
@@ -667,6 +676,7 @@ fn load_experiment(
                         };
                         if let Some(x) = checked_value(d, pv, &path, &mut p) {
                             set.insert(pk.name.clone(), x);
+                            set_at.insert(path.clone(), (pv.line, pv.col));
                         }
                     }
                 }
@@ -732,7 +742,7 @@ fn load_experiment(
     if !p.is_empty() {
         return Err(p);
     }
-    Ok(Experiment {
+    let e = Experiment {
         name,
         file: path.to_path_buf(),
         study,
@@ -741,5 +751,74 @@ fn load_experiment(
         grid,
         profiles,
         stages,
-    })
+    };
+    if let Some(s) = study_impl {
+        check_points(&e, s.as_ref(), profile_names, &set_at, study_at, &mut p);
+    }
+    if !p.is_empty() {
+        return Err(p);
+    }
+    Ok(e)
+}
+
+/// The study's own check ([`Study::check`]) of every grid point of every
+/// profile, each problem reported once, where the value it names was set:
+/// the grid that varies it, the profile or `parameters:` that sets it, or
+/// the `study:` line for a default.
+fn check_points(
+    e: &Experiment,
+    study: &dyn Study,
+    profile_names: &[String],
+    set_at: &BTreeMap<String, (usize, usize)>,
+    study_at: (usize, usize),
+    p: &mut Problems,
+) {
+    let mut seen = std::collections::BTreeSet::new();
+    for profile in profile_names {
+        let prof = e.profiles.get(profile);
+        let (grid, grid_key) = match prof.and_then(|x| x.grid.clone()) {
+            Some(g) => (g, format!("profiles.{profile}.grid")),
+            None => (e.grid.clone(), "grid".to_string()),
+        };
+        let mut base = e.params.clone();
+        if let Some(x) = prof {
+            for (k, v) in &x.set {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+        for (point, _) in crate::plan::points(e, &grid) {
+            let mut params = base.clone();
+            for (k, v) in &point {
+                params.insert(k.clone(), v.clone());
+            }
+            for (key, message) in study.check(&params) {
+                let varied = point.iter().any(|(k, _)| k == key);
+                let profile_key = format!("profiles.{profile}.{key}");
+                let base_key = format!("parameters.{key}");
+                let (path, at) = if varied {
+                    let label: Vec<String> = point
+                        .iter()
+                        .map(|(k, v)| format!("{k}={}", v.label()))
+                        .collect();
+                    (
+                        format!(
+                            "{grid_key}.{key} (point {}, profile {profile})",
+                            label.join(",")
+                        ),
+                        set_at.get(&grid_key),
+                    )
+                } else if let Some(at) = set_at.get(&profile_key) {
+                    (profile_key, Some(at))
+                } else if let Some(at) = set_at.get(&base_key) {
+                    (base_key, Some(at))
+                } else {
+                    (format!("parameters.{key} (the default)"), None)
+                };
+                if seen.insert((path.clone(), message.clone())) {
+                    let (line, col) = at.copied().unwrap_or(study_at);
+                    p.at(line, col, &path, message);
+                }
+            }
+        }
+    }
 }

@@ -176,4 +176,12 @@ pub trait Study: Send + Sync {
     }
     /// Stage names in DAG order, and their implementations.
     fn stages(&self) -> Vec<(&'static str, Box<dyn Stage>)>;
+    /// Problems of one grid point's parameters that no single declaration
+    /// can see (a screw wider than its vessel, a rotation that would not
+    /// lift): (parameter name, message) pairs. The loader checks every
+    /// point of every profile, so such a point is an input error (exit 2)
+    /// with the file and the key, before anything runs.
+    fn check(&self, _params: &Params) -> Vec<(&'static str, String)> {
+        vec![]
+    }
 }
