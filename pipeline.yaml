@@ -3,6 +3,7 @@ experiments:
   - experiments/walkers.yaml
   - experiments/kiln.yaml
   - experiments/kiln_calibration.yaml
+  - experiments/stirrer.yaml
   - experiments/kruyt.yaml
 profiles: [smoke, quick, paper]
 default_profile: quick

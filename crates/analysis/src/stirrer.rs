@@ -45,8 +45,11 @@ impl MixingIndex {
     pub fn new(x0: &[[f64; 3]], r_base: f64, g: f64) -> Self {
         let k = r_base.ln() * g;
         let n = x0.len();
-        let m_max = row_sum(n, |i| (0..n).map(|j| (k * dist(x0[i], x0[j])).exp()).sum())
-            / (n * n).max(1) as f64;
+        // Σ_ij = the n diagonal terms (R⁰ = 1) + 2 Σ_{i<j}
+        let upper = row_sum(n, |i| {
+            (i + 1..n).map(|j| (k * dist(x0[i], x0[j])).exp()).sum()
+        });
+        let m_max = (n as f64 + 2.0 * upper) / (n * n).max(1) as f64;
         MixingIndex {
             x0: x0.to_vec(),
             k,
@@ -63,16 +66,17 @@ impl MixingIndex {
         let n = self.x0.len();
         assert_eq!(x.len(), n, "the same particles as at t = 0");
         let (x0, k) = (&self.x0, self.k);
-        let m = row_sum(n, |i| {
-            (0..n)
+        // the diagonal terms are 0 (r_ii(t) = r_ii(0)); the sum is symmetric
+        let upper = row_sum(n, |i| {
+            (i + 1..n)
                 .map(|j| {
                     let r0 = dist(x0[i], x0[j]);
                     let rt = dist(x[i], x[j]);
                     (k * r0).exp() * (1.0 - (k * (rt - r0).abs()).exp())
                 })
                 .sum()
-        }) / (n * n).max(1) as f64;
-        m / self.m_max
+        });
+        2.0 * upper / (n * n).max(1) as f64 / self.m_max
     }
 }
 
@@ -231,6 +235,51 @@ pub fn vacf(v0: &[[f64; 3]], v: &[[f64; 3]]) -> [f64; 3] {
     })
 }
 
+/// The stationary VACF: C_α(τ) = Σ_{t₀} Σ_i v_{i,α}(t₀) v_{i,α}(t₀+τ) /
+/// Σ_{t₀} Σ_i v_{i,α}(t₀)² over the time origins `origins` (frame indices)
+/// of the frames `v` (velocities per frame, the same particles in the same
+/// order), for the lags 0..=`max_lag` frames that every origin has. Origins
+/// are summed in order (the same bits for any thread count).
+pub fn vacf_stationary(
+    v: &[Vec<[f64; 3]>],
+    origins: std::ops::Range<usize>,
+    max_lag: usize,
+) -> Vec<[f64; 3]> {
+    let last = origins.end.min(v.len());
+    let origins = origins.start..last;
+    if origins.is_empty() {
+        return vec![];
+    }
+    let lags = max_lag.min(v.len() - last);
+    let mut num = vec![[0.0; 3]; lags + 1];
+    let mut den = [0.0; 3];
+    for o in origins {
+        for a in &v[o] {
+            for k in 0..3 {
+                den[k] += a[k] * a[k];
+            }
+        }
+        for (lag, nl) in num.iter_mut().enumerate() {
+            for (a, b) in v[o].iter().zip(&v[o + lag]) {
+                for k in 0..3 {
+                    nl[k] += a[k] * b[k];
+                }
+            }
+        }
+    }
+    num.into_iter()
+        .map(|nl| {
+            [0, 1, 2].map(|k| {
+                if den[k] > 0.0 {
+                    nl[k] / den[k]
+                } else {
+                    f64::NAN
+                }
+            })
+        })
+        .collect()
+}
+
 /// The first τ where `c` crosses zero (from positive), by linear
 /// interpolation between the two points around it; `None` if it never does.
 pub fn first_zero(tau: &[f64], c: &[f64]) -> Option<f64> {
@@ -245,6 +294,44 @@ pub fn first_zero(tau: &[f64], c: &[f64]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stationary_vacf_of_oscillators_with_random_phases_is_the_cosine() {
+        // v_i(t) = cos(ω t + φ_i) along each axis with uniform phases: the
+        // average over particles and origins is cos(ω τ), to O(1/√N)
+        let (n, frames, dt, w) = (4000, 300, 0.01, 7.0);
+        let mut seed = 12345u64;
+        let mut uni = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let ph: Vec<[f64; 3]> = (0..n)
+            .map(|_| [uni(), uni(), uni()].map(|u| std::f64::consts::TAU * u))
+            .collect();
+        let v: Vec<Vec<[f64; 3]>> = (0..frames)
+            .map(|f| {
+                let t = f as f64 * dt;
+                ph.iter().map(|p| p.map(|q| (w * t + q).cos())).collect()
+            })
+            .collect();
+        let c = vacf_stationary(&v, 50..150, 100);
+        assert_eq!(c.len(), 101);
+        for (lag, ck) in c.iter().enumerate() {
+            let want = (w * lag as f64 * dt).cos();
+            for a in ck {
+                assert!((a - want).abs() < 0.03, "lag {lag}: {a} vs {want}");
+            }
+        }
+        // the first zero is at π/(2ω)
+        let tau: Vec<f64> = (0..c.len()).map(|k| k as f64 * dt).collect();
+        let cx: Vec<f64> = c.iter().map(|a| a[0]).collect();
+        let z = first_zero(&tau, &cx).unwrap();
+        assert!((z - std::f64::consts::FRAC_PI_2 / w).abs() < 0.005, "{z}");
+        // lags stop where the last origin runs out of frames
+        assert_eq!(vacf_stationary(&v, 250..290, 100).len(), 11);
+    }
 
     fn lattice(n: usize, h: f64) -> Vec<[f64; 3]> {
         let mut v = vec![];

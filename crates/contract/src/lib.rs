@@ -14,6 +14,7 @@
 pub mod kiln;
 pub mod kruyt;
 pub mod param;
+pub mod stirrer;
 pub mod table;
 pub mod walkers;
 

@@ -14,6 +14,7 @@ mod kiln;
 mod kruyt;
 mod page;
 mod results;
+mod stirrer;
 pub mod table;
 mod walkers;
 
@@ -95,6 +96,7 @@ fn renderer(study: &str) -> Option<fn(&SectionInput) -> Section> {
     match study {
         "rotary_kiln" => Some(kiln::section),
         "kruyt" => Some(kruyt::section),
+        "stirrer" => Some(stirrer::section),
         "random_walkers" => Some(walkers::section),
         _ => None,
     }

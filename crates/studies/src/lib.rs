@@ -5,6 +5,7 @@
 pub mod kiln;
 pub mod kruyt;
 pub mod planned;
+pub mod stirrer;
 pub mod walkers;
 
 mod fingerprints {
@@ -108,7 +109,7 @@ pub(crate) fn row_cells(
 pub fn registry() -> Vec<Box<dyn pipeline::Study>> {
     vec![
         Box::new(kiln::Kiln),
-        Box::new(planned::Planned(&planned::STIRRER)),
+        Box::new(stirrer::Stirrer),
         Box::new(planned::Planned(&planned::AZEMA)),
         Box::new(kruyt::Kruyt),
         Box::new(walkers::RandomWalkers),

@@ -16,14 +16,6 @@ impl Study for Planned {
     }
 }
 
-pub static STIRRER: contract::StudyDecl = contract::StudyDecl {
-    name: "stirrer",
-    title: "Study 2: screw-conveyor stirrer (Hertz–Mindlin)",
-    summary: "mixing index Γ(t), τ_mix, MSD power law and VACF",
-    params: &[],
-    tables: &[],
-};
-
 pub static AZEMA: contract::StudyDecl = contract::StudyDecl {
     name: "azema",
     title: "Study 3: binary disk / rounded-cap rectangle mixtures under biaxial compression (Azéma et al. 2016)",
