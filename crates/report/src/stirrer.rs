@@ -224,7 +224,7 @@ fn per_speed(runs: &[Run], x: &dyn Fn(&Run) -> f64, y: &[f64], what: &str) -> Ve
                 .map(|r| (x(r), y[r.row]))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            Series::ours(format!("{what}, {} rpm", sig(w, 3)), pts, Mark::Line)
+            Series::ours(format!("{what}, {} rpm", sig(w, 3)), pts, Mark::LinePoints)
         })
         .collect()
 }
