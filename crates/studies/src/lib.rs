@@ -4,6 +4,7 @@
 
 pub mod kiln;
 pub mod kruyt;
+mod phases;
 pub mod planned;
 pub mod stirrer;
 pub mod walkers;

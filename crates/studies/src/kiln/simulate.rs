@@ -1,5 +1,8 @@
 //! The kiln's simulate stage: fill, settle and colour the bed, rotate the drum, write frames, per-frame regime indicators and the recorded setup.
 use super::KilnParams;
+use crate::phases::{
+    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_resumable, unusable,
+};
 use contract::kiln::{frame_stats, setup as setup_table};
 use dem::checkpoint::{CheckpointError, Checkpointer, Decoder, Encoder};
 use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
@@ -7,7 +10,6 @@ use dem::packing::{Region, Settle, SizeDistribution, jittered_lattice, settle_re
 use dem::{
     Cylinder, Dim, Dim2, Dim3, ParticleInit, Plane, SurfaceMotion, Vector, World, WorldConfig,
 };
-use pipeline::checkpoint::TaskCheckpoint;
 use pipeline::{Scope, Stage, StageContext, StageError};
 use store::{ParticleRow, SimWriter};
 
@@ -206,151 +208,19 @@ fn build<D: Dim>(s: &Setup, seed: u64) -> Result<World<D>, StageError> {
     Ok(w)
 }
 
-/// Where a checkpoint of this stage was taken (see [`pipeline::checkpoint`]).
-enum Resume {
-    Fresh,
-    /// During settling, which began at `t0`, after run step `step`.
-    Settle {
-        t0: f64,
-        step: u64,
-        world: Vec<u8>,
-    },
-    /// During the rotation, after run step `step`, with the recorder's state.
-    Rotate {
-        step: u64,
-        world: Vec<u8>,
-        recorder: Vec<u8>,
-    },
-}
-
 const CK_MAGIC: &str = "repro-kiln-simulate";
 
-impl Resume {
-    fn encode(&self) -> Vec<u8> {
-        let mut e = Encoder::new();
-        e.magic(CK_MAGIC);
-        match self {
-            Resume::Fresh => e.u8(0),
-            Resume::Settle { t0, step, world } => {
-                e.u8(1);
-                e.f64(*t0);
-                e.u64(*step);
-                e.bytes(world);
-            }
-            Resume::Rotate {
-                step,
-                world,
-                recorder,
-            } => {
-                e.u8(2);
-                e.u64(*step);
-                e.bytes(world);
-                e.bytes(recorder);
-            }
-        }
-        e.bytes
-    }
-    fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
-        let mut d = Decoder::new(b);
-        d.magic(CK_MAGIC)?;
-        let r = match d.u8("the phase")? {
-            0 => Resume::Fresh,
-            1 => Resume::Settle {
-                t0: d.f64("the settling start")?,
-                step: d.u64("the step")?,
-                world: d.bytes("the world")?.to_vec(),
-            },
-            2 => Resume::Rotate {
-                step: d.u64("the step")?,
-                world: d.bytes("the world")?.to_vec(),
-                recorder: d.bytes("the recorder")?.to_vec(),
-            },
-            k => return Err(CheckpointError::Mismatch(format!("unknown phase {k}"))),
-        };
-        d.finish("the kiln checkpoint")?;
-        Ok(r)
-    }
-}
-
-/// The engine's error as the stage's: a requested stop stays an interruption.
-fn dem_error(e: dem::DemError) -> StageError {
-    match e {
-        dem::DemError::Interrupted { step } => {
-            StageError::Interrupted(format!("after step {step} of its phase"))
-        }
-        e => StageError::Failed(e.to_string()),
-    }
-}
-
-/// Writes the task's checkpoints for one phase of the run.
-struct PhaseCheckpoints<'c, 'a> {
-    ck: &'c TaskCheckpoint<'a>,
-    /// Settling start (settle phase) or `None` (rotation).
-    settle_t0: Option<f64>,
-}
-
-impl<D: Dim> Checkpointer<D> for PhaseCheckpoints<'_, '_> {
-    fn due(&mut self, _run_step: u64) -> bool {
-        self.ck.due()
-    }
-    fn save(
-        &mut self,
-        world: &World<D>,
-        step: u64,
-        observers: Vec<Vec<u8>>,
-    ) -> Result<(), dem::sink::SinkError> {
-        let r = match self.settle_t0 {
-            Some(t0) => Resume::Settle {
-                t0,
-                step,
-                world: world.save_state(),
-            },
-            None => Resume::Rotate {
-                step,
-                world: world.save_state(),
-                recorder: observers.into_iter().next().unwrap_or_default(),
-            },
-        };
-        self.ck.save(&r.encode()).map_err(|e| e.to_string())?;
-        Ok(())
-    }
-    fn stop_now(&self) -> bool {
-        self.ck.stop_now()
-    }
-}
-
 fn run_dim<D: Dim>(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
-    let resume = match ctx.checkpoint.and_then(|c| c.load()) {
-        None => Resume::Fresh,
-        Some(b) => Resume::decode(&b).unwrap_or_else(|e| {
-            ctx.checkpoint.unwrap().discard(&e.to_string());
-            Resume::Fresh
-        }),
-    };
-    if let Resume::Fresh = resume {
-        return run_from::<D>(ctx, s, Resume::Fresh);
-    }
-    // a checkpoint that does not fit what this stage builds is dropped
-    match run_from::<D>(ctx, s, resume) {
-        Err(StageError::Failed(why)) if why.starts_with(UNUSABLE) => {
-            ctx.checkpoint.unwrap().discard(&why[UNUSABLE.len()..]);
-            run_from::<D>(ctx, s, Resume::Fresh)
-        }
-        r => r,
-    }
+    run_resumable(ctx, CK_MAGIC, |r| run_from::<D>(ctx, s, r))
 }
-
-/// Prefix of the error by which [`run_from`] says that its checkpoint is unusable.
-const UNUSABLE: &str = "unusable checkpoint: ";
 
 fn run_from<D: Dim>(ctx: &StageContext, s: &Setup, resume: Resume) -> Result<(), StageError> {
-    let unusable = |e: &dyn std::fmt::Display| StageError::Failed(format!("{UNUSABLE}{e}"));
     let p = &s.p;
     let mut w = build::<D>(s, ctx.seed)?;
     let mut rotate_from = None;
     match &resume {
         Resume::Fresh => {}
-        Resume::Settle { world, step, .. } | Resume::Rotate { world, step, .. } => {
+        Resume::Settle { world, step, .. } | Resume::Run { world, step, .. } => {
             w.restore_state(world).map_err(|e| unusable(&e))?;
             ctx.checkpoint.unwrap().notice(&format!(
                 "resumed at t = {:.6} s (step {step} of its phase)",
@@ -358,14 +228,17 @@ fn run_from<D: Dim>(ctx: &StageContext, s: &Setup, resume: Resume) -> Result<(),
             ));
         }
     }
-    if let Resume::Rotate { step, recorder, .. } = resume {
+    if let Resume::Run { step, recorder, .. } = resume {
         if !ctx.out_dir.join(setup_table::TABLE.file).is_file() {
             return Err(unusable(&"its setup table is missing"));
         }
         rotate_from = Some((step, recorder));
     } else {
         let (t0, settle_from) = match resume {
-            Resume::Settle { t0, step, .. } => (t0, Some(step)),
+            Resume::Settle { times, step, .. } => match times.as_slice() {
+                &[t0] => (t0, Some(step)),
+                _ => return Err(unusable(&"its settling times")),
+            },
             _ => (w.time(), None),
         };
         let gr = s.g * s.r_mean;
@@ -377,7 +250,8 @@ fn run_from<D: Dim>(ctx: &StageContext, s: &Setup, resume: Resume) -> Result<(),
         };
         let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
             ck,
-            settle_t0: Some(t0),
+            magic: CK_MAGIC,
+            settle: Some(vec![t0]),
         });
         let (settle_time, settled) = settle_resumable(
             &mut w,
@@ -486,7 +360,6 @@ fn rotate<D: Dim>(
             None,
         ),
         Some((step, rec)) => {
-            let unusable = |e: &dyn std::fmt::Display| StageError::Failed(format!("{UNUSABLE}{e}"));
             let dir = parts.as_deref().expect("a checkpoint has a directory");
             let st = RecorderState::decode(rec).map_err(|e| unusable(&e))?;
             if st.flight.last_contact.len() != w.len() {
@@ -555,7 +428,8 @@ fn rotate<D: Dim>(
     };
     let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
         ck,
-        settle_t0: None,
+        magic: CK_MAGIC,
+        settle: None,
     });
     let ran = {
         let mut d = dem::driver::Driver::new().observe(&mut recorder);
@@ -654,23 +528,14 @@ impl RecorderState {
     fn encode(&self) -> Vec<u8> {
         let mut e = Encoder::new();
         e.f64s(&self.flight.last_contact);
-        for m in [self.frames, self.stats] {
-            e.u32(m.parts);
-            e.u64(m.rows);
-        }
+        encode_marks(&mut e, &[self.frames, self.stats]);
         e.bytes
     }
     fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
         let mut d = Decoder::new(b);
         let last_contact = d.f64s("the flight detector")?;
-        let mut mark = || -> Result<store::TableMark, CheckpointError> {
-            Ok(store::TableMark {
-                parts: d.u32("a table mark")?,
-                rows: d.u64("a table mark")?,
-            })
-        };
-        let frames = mark()?;
-        let stats = mark()?;
+        let marks = decode_marks(&mut d, 2)?;
+        let (frames, stats) = (marks[0], marks[1]);
         d.finish("the recorder")?;
         Ok(RecorderState {
             flight: FlightDetector { last_contact },
@@ -769,7 +634,7 @@ impl Stage for Simulate {
     }
     fn code(&self) -> pipeline::Code {
         crate::stage_code(
-            &["kiln/simulate.rs"],
+            &["kiln/simulate.rs", "phases.rs"],
             &[crate::crate_code!(dem), crate::crate_code!(store)],
             &[&frame_stats::TABLE, &setup_table::TABLE],
         )

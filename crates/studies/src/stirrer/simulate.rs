@@ -7,13 +7,15 @@
 
 use super::StirrerParams;
 use super::geometry::Geometry;
+use crate::phases::{
+    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_resumable, unusable,
+};
 use contract::stirrer::{SCREW, frame_stats, overlap_profile, setup as setup_table};
-use dem::checkpoint::{CheckpointError, Checkpointer, Decoder, Encoder};
+use dem::checkpoint::{Checkpointer, Decoder, Encoder};
 use dem::contact::{ContactOptions, LawKind, Material, PairParams, PairTable};
 use dem::mesh::{MeshWall, TriangleMesh};
 use dem::packing::{Settle, settle_resumable};
 use dem::{Cylinder, Dim, Dim3, ParticleInit, Plane, SurfaceMotion, World, WorldConfig};
-use pipeline::checkpoint::TaskCheckpoint;
 use pipeline::{Scope, Stage, StageContext, StageError};
 use std::sync::Arc;
 use store::{Cell, ParticleRow, SimWriter, TableWriter};
@@ -30,16 +32,6 @@ fn v3(x: [f64; 3]) -> <Dim3 as Dim>::V {
 
 fn failed(e: impl std::fmt::Display) -> StageError {
     StageError::Failed(e.to_string())
-}
-
-/// The engine's error as the stage's: a requested stop stays an interruption.
-fn dem_error(e: dem::DemError) -> StageError {
-    match e {
-        dem::DemError::Interrupted { step } => {
-            StageError::Interrupted(format!("after step {step} of its phase"))
-        }
-        e => failed(e),
-    }
 }
 
 /// The world with its walls and no particles (the start of a fill, and what
@@ -167,145 +159,7 @@ fn rain_batch(
     out
 }
 
-/// Where a checkpoint of this stage was taken (see [`pipeline::checkpoint`]).
-enum Resume {
-    Fresh,
-    /// During settling (which began at `t0`), after run step `step`.
-    Settle {
-        t0: f64,
-        fill_time: f64,
-        step: u64,
-        world: Vec<u8>,
-    },
-    /// During the rotation, after run step `step`, with the recorder's state.
-    Rotate {
-        step: u64,
-        world: Vec<u8>,
-        recorder: Vec<u8>,
-    },
-}
-
 const CK_MAGIC: &str = "repro-stirrer-simulate";
-
-impl Resume {
-    fn encode(&self) -> Vec<u8> {
-        let mut e = Encoder::new();
-        e.magic(CK_MAGIC);
-        match self {
-            Resume::Fresh => e.u8(0),
-            Resume::Settle {
-                t0,
-                fill_time,
-                step,
-                world,
-            } => {
-                e.u8(1);
-                e.f64(*t0);
-                e.f64(*fill_time);
-                e.u64(*step);
-                e.bytes(world);
-            }
-            Resume::Rotate {
-                step,
-                world,
-                recorder,
-            } => {
-                e.u8(2);
-                e.u64(*step);
-                e.bytes(world);
-                e.bytes(recorder);
-            }
-        }
-        e.bytes
-    }
-    fn decode(b: &[u8]) -> Result<Self, CheckpointError> {
-        let mut d = Decoder::new(b);
-        d.magic(CK_MAGIC)?;
-        let r = match d.u8("the phase")? {
-            0 => Resume::Fresh,
-            1 => Resume::Settle {
-                t0: d.f64("the settling start")?,
-                fill_time: d.f64("the fill time")?,
-                step: d.u64("the step")?,
-                world: d.bytes("the world")?.to_vec(),
-            },
-            2 => Resume::Rotate {
-                step: d.u64("the step")?,
-                world: d.bytes("the world")?.to_vec(),
-                recorder: d.bytes("the recorder")?.to_vec(),
-            },
-            k => return Err(CheckpointError::Mismatch(format!("unknown phase {k}"))),
-        };
-        d.finish("the stirrer checkpoint")?;
-        Ok(r)
-    }
-}
-
-/// Writes the task's checkpoints for one phase of the run.
-struct PhaseCheckpoints<'c, 'a> {
-    ck: &'c TaskCheckpoint<'a>,
-    /// (settling start, fill time) while settling, `None` in the rotation.
-    settle: Option<(f64, f64)>,
-}
-
-impl Checkpointer<Dim3> for PhaseCheckpoints<'_, '_> {
-    fn due(&mut self, _run_step: u64) -> bool {
-        self.ck.due()
-    }
-    fn save(
-        &mut self,
-        world: &World<Dim3>,
-        step: u64,
-        observers: Vec<Vec<u8>>,
-    ) -> Result<(), dem::sink::SinkError> {
-        let r = match self.settle {
-            Some((t0, fill_time)) => Resume::Settle {
-                t0,
-                fill_time,
-                step,
-                world: world.save_state(),
-            },
-            None => Resume::Rotate {
-                step,
-                world: world.save_state(),
-                recorder: observers.into_iter().next().unwrap_or_default(),
-            },
-        };
-        self.ck.save(&r.encode()).map_err(|e| e.to_string())?;
-        Ok(())
-    }
-    fn stop_now(&self) -> bool {
-        self.ck.stop_now()
-    }
-}
-
-/// Prefix of the error by which [`run_from`] says that its checkpoint is unusable.
-const UNUSABLE: &str = "unusable checkpoint: ";
-
-fn unusable(e: &dyn std::fmt::Display) -> StageError {
-    StageError::Failed(format!("{UNUSABLE}{e}"))
-}
-
-fn run(ctx: &StageContext, g: &Geometry) -> Result<(), StageError> {
-    let resume = match ctx.checkpoint.and_then(|c| c.load()) {
-        None => Resume::Fresh,
-        Some(b) => Resume::decode(&b).unwrap_or_else(|e| {
-            ctx.checkpoint.unwrap().discard(&e.to_string());
-            Resume::Fresh
-        }),
-    };
-    if let Resume::Fresh = resume {
-        return run_from(ctx, g, Resume::Fresh);
-    }
-    // a checkpoint that does not fit what this stage builds is dropped
-    match run_from(ctx, g, resume) {
-        Err(StageError::Failed(why)) if why.starts_with(UNUSABLE) => {
-            ctx.checkpoint.unwrap().discard(&why[UNUSABLE.len()..]);
-            run_from(ctx, g, Resume::Fresh)
-        }
-        r => r,
-    }
-}
 
 /// The contacts' overlaps δ/d: (mean, max).
 fn overlaps(w: &World<Dim3>, d: f64) -> (f64, f64) {
@@ -331,7 +185,7 @@ fn run_from(ctx: &StageContext, g: &Geometry, resume: Resume) -> Result<(), Stag
     let mut w = empty_world(g, &flight, &shaft);
     w.check_time_step().map_err(failed)?;
     let rotate_from = match resume {
-        Resume::Rotate {
+        Resume::Run {
             step,
             world,
             recorder,
@@ -348,12 +202,10 @@ fn run_from(ctx: &StageContext, g: &Geometry, resume: Resume) -> Result<(), Stag
         }
         Resume::Fresh | Resume::Settle { .. } => {
             let (t0, fill_time, from) = match resume {
-                Resume::Settle {
-                    t0,
-                    fill_time,
-                    step,
-                    world,
-                } => {
+                Resume::Settle { times, step, world } => {
+                    let &[t0, fill_time] = times.as_slice() else {
+                        return Err(unusable(&"its settling times"));
+                    };
                     w.restore_state(&world).map_err(|e| unusable(&e))?;
                     ctx.checkpoint.unwrap().notice(&format!(
                         "resumed the settling at t = {:.6} s (step {step})",
@@ -474,7 +326,8 @@ fn settle(
     };
     let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
         ck,
-        settle: Some((t0, fill_time)),
+        magic: CK_MAGIC,
+        settle: Some(vec![t0, fill_time]),
     });
     let (time, settled) = settle_resumable(
         w,
@@ -630,17 +483,8 @@ fn rotate(
         ),
         Some((step, rec)) => {
             let dir = parts.as_deref().expect("a checkpoint has a directory");
-            let mut d = Decoder::new(rec);
-            let mut mark = || -> Result<store::TableMark, CheckpointError> {
-                Ok(store::TableMark {
-                    parts: d.u32("a table mark")?,
-                    rows: d.u64("a table mark")?,
-                })
-            };
-            let (fm, sm) = (
-                mark().map_err(|e| unusable(&e))?,
-                mark().map_err(|e| unusable(&e))?,
-            );
+            let marks = decode_marks(&mut Decoder::new(rec), 2).map_err(|e| unusable(&e))?;
+            let (fm, sm) = (marks[0], marks[1]);
             (
                 SimWriter::resume(ctx.out_dir, &meta, dir, (fm, None)).map_err(|e| unusable(&e))?,
                 TableWriter::resume(&stats_file, frame_stats::TABLE.schema(), &[], dir, sm)
@@ -660,9 +504,11 @@ fn rotate(
         progress: ctx.progress,
         error: None,
     };
-    let mut cks = ctx
-        .checkpoint
-        .map(|ck| PhaseCheckpoints { ck, settle: None });
+    let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
+        ck,
+        magic: CK_MAGIC,
+        settle: None,
+    });
     let ran = {
         let mut d = dem::driver::Driver::new().observe(&mut rec);
         if let Some(c) = cks.as_mut() {
@@ -749,10 +595,7 @@ impl dem::driver::Observer<Dim3> for Recorder<'_> {
         let (frames, _) = self.out.checkpoint(dir)?;
         let stats = self.stats.checkpoint(dir)?;
         let mut e = Encoder::new();
-        for m in [frames, stats] {
-            e.u32(m.parts);
-            e.u64(m.rows);
-        }
+        encode_marks(&mut e, &[frames, stats]);
         Ok(e.bytes)
     }
 }
@@ -767,6 +610,7 @@ impl Stage for Simulate {
                 "stirrer/simulate.rs",
                 "stirrer/geometry.rs",
                 "stirrer/params.rs",
+                "phases.rs",
             ],
             &[crate::crate_code!(dem), crate::crate_code!(store)],
             &[
@@ -796,6 +640,6 @@ impl Stage for Simulate {
             .num_threads(ctx.threads.max(1))
             .build()
             .map_err(failed)?;
-        pool.install(|| run(ctx, &g))
+        pool.install(|| run_resumable(ctx, CK_MAGIC, |r| run_from(ctx, &g, r)))
     }
 }
