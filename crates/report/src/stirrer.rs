@@ -45,6 +45,31 @@ fn rows_of(t: &Table, run_col: &str, task: &str) -> Vec<usize> {
     (0..t.rows()).filter(|&k| names[k] == task).collect()
 }
 
+/// One line per run of `y` against `x` over the rows of `t` whose
+/// `run_col` is the run's `task(run)`, where y is finite.
+fn per_run(
+    t: &Table,
+    run_col: &str,
+    runs: &[Run],
+    task: &dyn Fn(&Run) -> String,
+    x: &[f64],
+    y: &[f64],
+) -> Vec<Series> {
+    runs.iter()
+        .map(|r| {
+            let ks = rows_of(t, run_col, &task(r));
+            Series::ours(
+                label(r),
+                ks.iter()
+                    .filter(|&&k| y[k].is_finite())
+                    .map(|&k| (x[k], y[k]))
+                    .collect(),
+                Mark::Line,
+            )
+        })
+        .collect()
+}
+
 /// The speeds present, ascending.
 fn speeds(runs: &[Run]) -> Vec<f64> {
     let mut w: Vec<f64> = runs.iter().map(|r| r.omega).collect();
@@ -185,20 +210,7 @@ fn gamma_figure(all: Option<&Table>, runs: &[Run]) -> Block {
             title: title.into(),
             x_label: "t (s) since the screw's start".into(),
             y_label: "Γ".into(),
-            series: runs
-                .iter()
-                .map(|r| {
-                    let ks = rows_of(t, series::RUN.name, &r.task);
-                    Series::ours(
-                        label(r),
-                        ks.iter()
-                            .filter(|&&k| g[k].is_finite())
-                            .map(|&k| (time[k], g[k]))
-                            .collect(),
-                        Mark::Line,
-                    )
-                })
-                .collect(),
+            series: per_run(t, series::RUN.name, runs, &|r| r.task.clone(), &time, &g),
             ..Default::default()
         }
     };
@@ -358,20 +370,7 @@ fn vacf_figure(all: Option<&Table>, st: Option<&Table>, runs: &[Run]) -> Block {
         title: title.into(),
         x_label: "t (s)".into(),
         y_label: "C(τ = t − t₀)".into(),
-        series: runs
-            .iter()
-            .map(|r| {
-                let ks = rows_of(t, series::RUN.name, &r.task);
-                Series::ours(
-                    label(r),
-                    ks.iter()
-                        .filter(|&&k| c[k].is_finite())
-                        .map(|&k| (time[k], c[k]))
-                        .collect(),
-                    Mark::Line,
-                )
-            })
-            .collect(),
+        series: per_run(t, series::RUN.name, runs, &|r| r.task.clone(), &time, c),
         ..Default::default()
     };
     let mut panels = vec![
@@ -384,17 +383,7 @@ fn vacf_figure(all: Option<&Table>, st: Option<&Table>, runs: &[Run]) -> Block {
             title: "C_X, stationary (averaged over t₀)".into(),
             x_label: "τ (s)".into(),
             y_label: "C_X(τ)".into(),
-            series: runs
-                .iter()
-                .map(|r| {
-                    let ks = rows_of(st, vacf::RUN.name, &r.task);
-                    Series::ours(
-                        label(r),
-                        ks.iter().map(|&k| (tau[k], sx[k])).collect(),
-                        Mark::Line,
-                    )
-                })
-                .collect(),
+            series: per_run(st, vacf::RUN.name, runs, &|r| r.task.clone(), &tau, &sx),
             ..Default::default()
         });
     }

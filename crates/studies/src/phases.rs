@@ -119,6 +119,32 @@ impl<D: Dim> Checkpointer<D> for PhaseCheckpoints<'_, '_> {
     }
 }
 
+/// The recorded run: `steps` steps of `w` with its recorder, checkpointed
+/// with the task's checkpoint (if any), or the rest of them after the
+/// checkpoint taken at run step `resume_after`.
+pub(crate) fn run_recorded<D: Dim>(
+    ctx: &StageContext,
+    magic: &'static str,
+    w: &mut World<D>,
+    recorder: &mut dyn dem::driver::Observer<D>,
+    resume_after: Option<u64>,
+    steps: u64,
+) -> Result<dem::driver::Outcome, dem::DemError> {
+    let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
+        ck,
+        magic,
+        settle: None,
+    });
+    let mut d = dem::driver::Driver::new().observe(recorder);
+    if let Some(c) = cks.as_mut() {
+        d = d.checkpoints(c);
+    }
+    if let Some(k) = resume_after {
+        d = d.resume_after(k);
+    }
+    d.run(w, Some(steps))
+}
+
 /// The engine's error as the stage's: a requested stop stays an interruption.
 pub(crate) fn dem_error(e: dem::DemError) -> StageError {
     match e {

@@ -1,7 +1,8 @@
 //! The kiln's simulate stage: fill, settle and colour the bed, rotate the drum, write frames, per-frame regime indicators and the recorded setup.
 use super::KilnParams;
 use crate::phases::{
-    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_resumable, unusable,
+    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_recorded, run_resumable,
+    unusable,
 };
 use contract::kiln::{frame_stats, setup as setup_table};
 use dem::checkpoint::{CheckpointError, Checkpointer, Decoder, Encoder};
@@ -426,21 +427,14 @@ fn rotate<D: Dim>(
         progress: ctx.progress,
         error: None,
     };
-    let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
-        ck,
-        magic: CK_MAGIC,
-        settle: None,
-    });
-    let ran = {
-        let mut d = dem::driver::Driver::new().observe(&mut recorder);
-        if let Some(c) = cks.as_mut() {
-            d = d.checkpoints(c);
-        }
-        if let Some(k) = resume_after {
-            d = d.resume_after(k);
-        }
-        d.run(&mut w, Some(frames * steps_per_frame))
-    };
+    let ran = run_recorded(
+        ctx,
+        CK_MAGIC,
+        &mut w,
+        &mut recorder,
+        resume_after,
+        frames * steps_per_frame,
+    );
     if let Some(e) = recorder.error.take() {
         return Err(e);
     }

@@ -8,7 +8,8 @@
 use super::StirrerParams;
 use super::geometry::Geometry;
 use crate::phases::{
-    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_resumable, unusable,
+    PhaseCheckpoints, Resume, decode_marks, dem_error, encode_marks, run_recorded, run_resumable,
+    unusable,
 };
 use contract::stirrer::{SCREW, frame_stats, overlap_profile, setup as setup_table};
 use dem::checkpoint::{Checkpointer, Decoder, Encoder};
@@ -504,21 +505,7 @@ fn rotate(
         progress: ctx.progress,
         error: None,
     };
-    let mut cks = ctx.checkpoint.map(|ck| PhaseCheckpoints {
-        ck,
-        magic: CK_MAGIC,
-        settle: None,
-    });
-    let ran = {
-        let mut d = dem::driver::Driver::new().observe(&mut rec);
-        if let Some(c) = cks.as_mut() {
-            d = d.checkpoints(c);
-        }
-        if let Some(k) = resume_after {
-            d = d.resume_after(k);
-        }
-        d.run(&mut w, Some(frames * spf))
-    };
+    let ran = run_recorded(ctx, CK_MAGIC, &mut w, &mut rec, resume_after, frames * spf);
     if let Some(e) = rec.error.take() {
         return Err(e);
     }
