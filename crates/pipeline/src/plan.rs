@@ -71,6 +71,32 @@ pub fn stage_order(study: &dyn Study) -> Result<Vec<&'static str>, Vec<String>> 
     Ok(order)
 }
 
+/// The grid of experiment `e` under `profile` (the profile's own, else the
+/// experiment's) and the parameters every point shares (the experiment's,
+/// with the profile's values over them).
+pub(crate) fn profile_grid(e: &Experiment, profile: &str) -> (Grid, Params) {
+    let prof = e.profiles.get(profile);
+    let grid = prof
+        .and_then(|p| p.grid.clone())
+        .unwrap_or_else(|| e.grid.clone());
+    let mut base: Params = e.params.clone();
+    if let Some(p) = prof {
+        for (k, v) in &p.set {
+            base.insert(k.clone(), v.clone());
+        }
+    }
+    (grid, base)
+}
+
+/// The parameters of one grid point: `base` with the point's values over them.
+pub(crate) fn point_params(base: &Params, point: &[(String, Param)]) -> Params {
+    let mut params = base.clone();
+    for (k, v) in point {
+        params.insert(k.clone(), v.clone());
+    }
+    params
+}
+
 /// Grid points: (varying labels, parameter values, replicate).
 pub(crate) fn points(e: &Experiment, grid: &Grid) -> Vec<(Vec<(String, Param)>, u64)> {
     let nzip = grid.zip.first().map_or(1, |z| z.1.len());
@@ -132,16 +158,7 @@ pub fn plan<'s>(
             .find(|s| s.name() == e.study)
             .expect("checked");
         let order = stage_order(study.as_ref()).expect("checked");
-        let prof = e.profiles.get(profile);
-        let grid = prof
-            .and_then(|p| p.grid.clone())
-            .unwrap_or_else(|| e.grid.clone());
-        let mut base: Params = e.params.clone();
-        if let Some(p) = prof {
-            for (k, v) in &p.set {
-                base.insert(k.clone(), v.clone());
-            }
-        }
+        let (grid, base) = profile_grid(e, profile);
         let pts = points(e, &grid);
         // the stages to run: the requested ones and everything they need
         let mut wanted: Vec<&'static str> = vec![];
@@ -172,10 +189,7 @@ pub fn plan<'s>(
             match st.scope() {
                 Scope::PerPoint => {
                     for (pi, (point, rep)) in pts.iter().enumerate() {
-                        let mut params = base.clone();
-                        for (k, v) in point {
-                            params.insert(k.clone(), v.clone());
-                        }
+                        let params = point_params(&base, point);
                         let mut label: Vec<String> = point
                             .iter()
                             .map(|(k, v)| format!("{k}={}", v.label()))

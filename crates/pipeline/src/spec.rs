@@ -775,22 +775,14 @@ fn check_points(
 ) {
     let mut seen = std::collections::BTreeSet::new();
     for profile in profile_names {
-        let prof = e.profiles.get(profile);
-        let (grid, grid_key) = match prof.and_then(|x| x.grid.clone()) {
-            Some(g) => (g, format!("profiles.{profile}.grid")),
-            None => (e.grid.clone(), "grid".to_string()),
+        let (grid, base) = crate::plan::profile_grid(e, profile);
+        let grid_key = if e.profiles.get(profile).is_some_and(|x| x.grid.is_some()) {
+            format!("profiles.{profile}.grid")
+        } else {
+            "grid".to_string()
         };
-        let mut base = e.params.clone();
-        if let Some(x) = prof {
-            for (k, v) in &x.set {
-                base.insert(k.clone(), v.clone());
-            }
-        }
         for (point, _) in crate::plan::points(e, &grid) {
-            let mut params = base.clone();
-            for (k, v) in &point {
-                params.insert(k.clone(), v.clone());
-            }
+            let params = crate::plan::point_params(&base, &point);
             for (key, message) in study.check(&params) {
                 let varied = point.iter().any(|(k, _)| k == key);
                 let profile_key = format!("profiles.{profile}.{key}");

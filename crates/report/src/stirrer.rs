@@ -70,6 +70,14 @@ fn per_run(
         .collect()
 }
 
+/// The smallest and largest finite λ of the runs.
+fn lambda_range(runs: &[Run]) -> Option<(f64, f64)> {
+    let lam = runs.iter().map(|r| r.lambda).filter(|l| l.is_finite());
+    let lo = lam.clone().fold(f64::INFINITY, f64::min);
+    let hi = lam.fold(f64::NEG_INFINITY, f64::max);
+    lo.is_finite().then_some((lo, hi))
+}
+
 /// The speeds present, ascending.
 fn speeds(runs: &[Run]) -> Vec<f64> {
     let mut w: Vec<f64> = runs.iter().map(|r| r.omega).collect();
@@ -402,12 +410,7 @@ fn power_law_figure(sum: &Table, runs: &[Run]) -> Block {
     );
     let lam = |r: &Run| r.lambda;
     let mut pa = per_speed(runs, &lam, &a, "a");
-    let (lo, hi) = runs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), r| {
-            (l.min(r.lambda), h.max(r.lambda))
-        });
-    if lo.is_finite() {
+    if let Some((lo, hi)) = lambda_range(runs) {
         for y in [1.5, 2.05] {
             pa.push(Series::reference(
                 format!("seed: a = {y} (bound at 180 and 360 rpm)"),
@@ -499,13 +502,7 @@ fn correlation_figure(sum: &Table, runs: &[Run]) -> Block {
         .collect();
     let mut tds = scatter(&lam, &td);
     for (lo, hi, what) in [(0.1, 0.25, "180/360 rpm"), (0.45, 1.0, "36 rpm")] {
-        let (l, h) = lam
-            .iter()
-            .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
-        if l.is_finite() {
+        if let Some((l, h)) = lambda_range(runs) {
             for y in [lo, hi] {
                 tds.push(Series::reference(
                     format!("seed range, {what}: {lo}–{hi} s"),

@@ -12,12 +12,17 @@ pub(crate) struct Geometry {
 }
 
 impl Geometry {
-    /// The geometry, or every problem with the parameters.
-    pub fn new(p: StirrerParams) -> Result<Self, String> {
-        let g = Geometry {
+    /// The geometry of the parameters, unchecked ([`Geometry::problems`]).
+    pub fn of(p: StirrerParams) -> Self {
+        Geometry {
             vessel_radius: 0.5 * p.D,
             p,
-        };
+        }
+    }
+
+    /// The geometry, or every problem with the parameters.
+    pub fn new(p: StirrerParams) -> Result<Self, String> {
+        let g = Geometry::of(p);
         let problems = g.problems();
         if problems.is_empty() {
             Ok(g)
@@ -53,7 +58,7 @@ impl Geometry {
                 ),
             ));
         }
-        if p.flight_bottom < 0.0 || p.flight_bottom < 1e-9 {
+        if !(p.flight_bottom > 0.0) {
             out.push((
                 "flight_bottom",
                 format!(
@@ -178,11 +183,6 @@ impl Geometry {
             self.flight_top() + p.pitch
         };
         shaft(0.5 * p.shaft_diameter, 0.0, top, p.shaft_segments as usize)
-    }
-
-    pub fn triangles(&self) -> usize {
-        self.flight().map_or(0, |m| m.triangles().len())
-            + self.shaft().map_or(0, |m| m.triangles().len())
     }
 
     /// λ = (D − D_s)/(2d).

@@ -48,11 +48,7 @@ impl Study for Stirrer {
     }
     fn check(&self, params: &pipeline::Params) -> Vec<(&'static str, String)> {
         match StirrerParams::read(params) {
-            Ok(p) => geometry::Geometry {
-                vessel_radius: 0.5 * p.D,
-                p,
-            }
-            .problems(),
+            Ok(p) => geometry::Geometry::of(p).problems(),
             // a value of the wrong type is the loader's own problem
             Err(_) => vec![],
         }

@@ -163,10 +163,9 @@ fn rain_batch(
 const CK_MAGIC: &str = "repro-stirrer-simulate";
 
 /// The contacts' overlaps δ/d: (mean, max).
-fn overlaps(w: &World<Dim3>, d: f64) -> (f64, f64) {
-    let cs = w.contacts();
+fn overlaps(cs: &[dem::ContactState], d: f64) -> (f64, f64) {
     let (mut sum, mut max) = (0.0, 0.0f64);
-    for c in &cs {
+    for c in cs {
         sum += c.overlap / d;
         max = max.max(c.overlap / d);
     }
@@ -222,7 +221,8 @@ fn run_from(ctx: &StageContext, g: &Geometry, resume: Resume) -> Result<(), Stag
             (ctx.progress)(0.03);
             let settle_time = settle(ctx, g, &mut w, t0, fill_time, from)?;
             (ctx.progress)(0.08);
-            settled_bed(ctx, g, &mut w, fill_time, settle_time)?;
+            let triangles = flight.triangles().len() + shaft.triangles().len();
+            settled_bed(ctx, g, &mut w, (fill_time, settle_time), triangles)?;
             write_screw_stl(&ctx.out_dir.join(SCREW.file), &[&flight, &shaft])?;
             None
         }
@@ -354,8 +354,8 @@ fn settled_bed(
     ctx: &StageContext,
     g: &Geometry,
     w: &mut World<Dim3>,
-    fill_time: f64,
-    settle_time: f64,
+    (fill_time, settle_time): (f64, f64),
+    triangles: usize,
 ) -> Result<(), StageError> {
     let p = &g.p;
     // one step with the forces recorded, to read the contacts
@@ -363,7 +363,7 @@ fn settled_bed(
     w.step().map_err(dem_error)?;
     let cs = w.contacts();
     w.set_record_contacts(false);
-    let (mean, max) = overlaps(w, p.d);
+    let (mean, max) = overlaps(&cs, p.d);
     let bed = w
         .particles()
         .iter()
@@ -413,7 +413,7 @@ fn settled_bed(
         Cell::F64(bed),
         Cell::F64(mean),
         Cell::F64(max),
-        Cell::U64(g.triangles() as u64),
+        Cell::U64(triangles as u64),
     ])?;
     st.finish()?;
     Ok(())
@@ -544,7 +544,7 @@ impl Recorder<'_> {
                 tag: q.tag,
             }),
         )?;
-        let (mean, max) = overlaps(w, self.d);
+        let (mean, max) = overlaps(&w.contacts(), self.d);
         self.stats.push(&[
             Cell::F64(t),
             Cell::F64(w.kinetic_energy()),
