@@ -4,9 +4,8 @@
 //! sort; the cell-major order doubles as the spatial re-sorting order. The Verlet
 //! list is a half list in CSR form: row `i` holds every `j > i` within
 //! `r_i + r_j + skin`. It is rebuilt when some particle has moved more than
-//! half the skin since the last build. A reverse index (pairs by their `j`) lets
-//! the force gather visit each particle's pairs in a fixed order, which is what
-//! makes the summation bitwise identical for any thread count.
+//! half the skin since the last build. Rows are sorted by `j`; the pair pass
+//! (`world::pairs`) keeps the serial summation order for any thread count.
 
 use crate::math::{Dim, Vector};
 use rayon::prelude::*;
@@ -196,16 +195,23 @@ impl CellGrid {
     }
 }
 
-/// Half Verlet list in CSR form plus its reverse index.
+/// Half Verlet list in CSR form.
 #[derive(Debug, Default, Clone)]
 pub struct VerletList {
     /// `start[i]..start[i+1]`: the pairs of row i.
     pub start: Vec<u32>,
-    /// Partner j (> i) of each pair.
+    /// Partner j (> i) of each pair, ascending within a row.
     pub j: Vec<u32>,
-    /// `rev_start[p]..rev_start[p+1]` index `rev` for pairs whose j is p.
-    pub rev_start: Vec<u32>,
-    pub rev: Vec<u32>,
+}
+
+/// A candidate partner of the list build: index, cutoff share (radius) and
+/// position, gathered once per cell so the particles of a cell scan one
+/// contiguous buffer.
+#[derive(Copy, Clone)]
+struct Candidate<V> {
+    j: u32,
+    r: f64,
+    x: V,
 }
 
 impl VerletList {
@@ -220,6 +226,13 @@ impl VerletList {
 
     /// As [`VerletList::build`], measuring separations `x_i − x_j` through
     /// `image` (a periodic cell's minimum image).
+    ///
+    /// The particles of one cell share their candidates (the items of the
+    /// neighbouring cells): they are gathered with their positions and radii
+    /// once per run of consecutive particles in the same cell (after the
+    /// spatial re-sort a cell's particles are consecutive) and sorted by
+    /// index, so each row is the candidates above `i` within the cutoff, in
+    /// order, with no per-row sort.
     pub fn build_with<D: Dim>(
         x: &[D::V],
         r: &[f64],
@@ -235,26 +248,49 @@ impl VerletList {
                 let hi = ((c + 1) * CHUNK).min(n);
                 let mut counts = Vec::with_capacity(hi - lo);
                 let mut js = Vec::with_capacity((hi - lo) * 8);
+                let mut cand: Vec<Candidate<D::V>> = Vec::with_capacity(128);
+                let mut runs: Vec<(u32, u32)> = Vec::with_capacity(27);
+                let mut cand_cell = u32::MAX;
                 for i in lo..hi {
                     let before = js.len();
+                    let ci = grid.cell_of[i];
+                    if ci != cand_cell {
+                        cand_cell = ci;
+                        // the neighbouring cells' items, each cell's ascending;
+                        // cells taken in order of their first item, which
+                        // (a re-sorted world: every cell a run of consecutive
+                        // indices) leaves the whole list sorted, else sort it
+                        runs.clear();
+                        grid.for_neighbor_cells(ci as usize, D::D, |cell| {
+                            let (s, e) = (grid.cell_start[cell], grid.cell_start[cell + 1]);
+                            if s < e {
+                                runs.push((grid.items[s as usize], cell as u32));
+                            }
+                        });
+                        runs.sort_unstable();
+                        cand.clear();
+                        for &(_, cell) in &runs {
+                            let s = grid.cell_start[cell as usize] as usize;
+                            let e = grid.cell_start[cell as usize + 1] as usize;
+                            cand.extend(grid.items[s..e].iter().map(|&j| Candidate {
+                                j,
+                                r: r[j as usize],
+                                x: x[j as usize],
+                            }));
+                        }
+                        if !cand.windows(2).all(|w| w[0].j < w[1].j) {
+                            cand.sort_unstable_by_key(|c| c.j);
+                        }
+                    }
                     let xi = x[i];
                     let ri = r[i] + skin;
-                    grid.for_neighbor_cells(grid.cell_of[i] as usize, D::D, |cell| {
-                        let s = grid.cell_start[cell] as usize;
-                        let e = grid.cell_start[cell + 1] as usize;
-                        for &j in &grid.items[s..e] {
-                            let j = j as usize;
-                            if j <= i {
-                                continue;
-                            }
-                            let cut = ri + r[j];
-                            if image(xi - x[j]).norm2() < cut * cut {
-                                js.push(j as u32);
-                            }
+                    let above = cand.partition_point(|c| c.j as usize <= i);
+                    for c in &cand[above..] {
+                        let cut = ri + c.r;
+                        if image(xi - c.x).norm2() < cut * cut {
+                            js.push(c.j);
                         }
-                    });
-                    // sorted rows make history lookup after a rebuild a binary search
-                    js[before..].sort_unstable();
+                    }
                     counts.push((js.len() - before) as u32);
                 }
                 (counts, js)
@@ -271,26 +307,7 @@ impl VerletList {
             }
             j.extend_from_slice(&js);
         }
-        // reverse index: pairs grouped by j, in increasing pair order
-        let mut rev_start = vec![0u32; n + 1];
-        for &jj in &j {
-            rev_start[jj as usize + 1] += 1;
-        }
-        for p in 0..n {
-            rev_start[p + 1] += rev_start[p];
-        }
-        let mut fill = rev_start.clone();
-        let mut rev = vec![0u32; j.len()];
-        for (k, &jj) in j.iter().enumerate() {
-            rev[fill[jj as usize] as usize] = k as u32;
-            fill[jj as usize] += 1;
-        }
-        VerletList {
-            start,
-            j,
-            rev_start,
-            rev,
-        }
+        VerletList { start, j }
     }
 
     /// Pair index of (i, j) with i < j, if listed (a particle added since
@@ -340,15 +357,11 @@ mod tests {
             }
         }
         assert_eq!(brute, nl.pairs());
-        // reverse index covers every pair exactly once
-        let mut seen = vec![0; nl.pairs()];
-        for p in 0..n {
-            for q in nl.rev_start[p]..nl.rev_start[p + 1] {
-                let k = nl.rev[q as usize] as usize;
-                assert_eq!(nl.j[k] as usize, p);
-                seen[k] += 1;
-            }
+        // rows ascending, partners above their row
+        for i in 0..n {
+            let row = &nl.j[nl.start[i] as usize..nl.start[i + 1] as usize];
+            assert!(row.windows(2).all(|w| w[0] < w[1]), "row {i} not sorted");
+            assert!(row.iter().all(|&j| j as usize > i));
         }
-        assert!(seen.iter().all(|&c| c == 1));
     }
 }

@@ -10,11 +10,12 @@
 //! 1. half kick + drift: `v += (F/m + g) dt/2`, `ω += T/I dt/2`, `x += v dt`;
 //! 2. rebuild the Verlet list if some particle moved more than skin/2
 //!    (tangential histories are carried across);
-//! 3. pair kernel over the half list (parallel over fixed chunks of rows), each
-//!    pair's force and torques written to its own slot;
-//! 4. gather per particle in a fixed order (own row, then reverse index), wall
-//!    contacts, second half kick; every particle that touched something gets
-//!    its "touched since last cleared" flag set ([`World::take_touched`]).
+//! 3. pair pass over the half list (`pairs`: parallel over blocks of
+//!    consecutive particles, in the serial loop's order), then the wall
+//!    contacts; every particle
+//!    that touched something gets its "touched since last cleared" flag set
+//!    ([`World::take_touched`]);
+//! 4. the second half kick, deferred to the next step's drift pass.
 //!
 //! No step depends on the thread count or on hash-map order, so results are
 //! bitwise identical for 1, 2, … threads (tested).

@@ -152,35 +152,49 @@ impl<D: Dim> World<D> {
         let mut hist = vec![D::V::zero(); nl.pairs()];
         let mut flags = vec![0u8; nl.pairs()];
         if !old_hist.is_empty() {
-            hist.par_chunks_mut(CHUNK)
-                .zip(flags.par_chunks_mut(CHUNK))
-                .enumerate()
-                .for_each(|(c, (hc, fc))| {
-                    // row of pair k: advance through start[]
-                    let k0 = c * CHUNK;
-                    let mut i = nl.start.partition_point(|&s| (s as usize) <= k0) - 1;
-                    for o in 0..hc.len() {
-                        let k = k0 + o;
-                        while nl.start[i + 1] as usize <= k {
-                            i += 1;
-                        }
-                        let j = nl.j[k] as usize;
-                        let (oi, oj) = (old_of[i], old_of[j]);
-                        let (a, b, sign) = if oi < oj {
-                            (oi, oj, 1.0)
-                        } else {
-                            (oj, oi, -1.0)
-                        };
-                        if let Some(ok) = old_nl.find(a as usize, b) {
-                            if old_flags[ok] & 1 != 0 {
-                                hc[o] = old_hist[ok] * sign;
-                                fc[o] = old_flags[ok];
+            // only the old list's touching pairs carry a spring: find each in
+            // the new list (a pair whose order flipped in the re-sort turns
+            // its spring round: it is stored as seen from the lower index)
+            let mut new_of = vec![u32::MAX; n];
+            for (k, &o) in old_of.iter().enumerate() {
+                new_of[o as usize] = k as u32;
+            }
+            let old_rows = old_nl.start.len().saturating_sub(1);
+            let moved: Vec<(usize, D::V, u8)> = (0..old_rows.div_ceil(CHUNK))
+                .into_par_iter()
+                .flat_map_iter(|c| {
+                    let (a0, a1) = (c * CHUNK, ((c + 1) * CHUNK).min(old_rows));
+                    let mut out = vec![];
+                    for a in a0..a1 {
+                        for ok in old_nl.start[a] as usize..old_nl.start[a + 1] as usize {
+                            if old_flags[ok] & 1 == 0 {
+                                continue;
+                            }
+                            let (ni, nj) = (new_of[a], new_of[old_nl.j[ok] as usize]);
+                            if ni == u32::MAX || nj == u32::MAX {
+                                continue;
+                            }
+                            let (i, j, sign) = if ni < nj {
+                                (ni, nj, 1.0)
+                            } else {
+                                (nj, ni, -1.0)
+                            };
+                            if let Some(k) = nl.find(i as usize, j) {
+                                out.push((k, old_hist[ok] * sign, old_flags[ok]));
                             }
                         }
                     }
-                });
+                    out
+                })
+                .collect();
+            for (k, h, fl) in moved {
+                hist[k] = h;
+                flags[k] = fl;
+            }
         }
-        self.rec_force = vec![D::V::zero(); hist.len()];
+        // the recorded forces take room only while recording (the pair
+        // pass sizes them)
+        self.rec_force = vec![];
         if self.cell.is_some() {
             self.pair_energy = vec![PairEnergy::default(); hist.len()];
         }

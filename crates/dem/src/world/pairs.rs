@@ -342,6 +342,9 @@ impl<D: Dim> World<D> {
         let mut flags = std::mem::take(&mut self.pflags);
         let mut remote_force = std::mem::take(&mut self.remote_force);
         let mut rec_force = std::mem::take(&mut self.rec_force);
+        if record && rec_force.len() != hist.len() {
+            rec_force = vec![D::V::zero(); hist.len()];
+        }
         let mut f = std::mem::take(&mut self.f);
         let mut t = std::mem::take(&mut self.t);
         let mut touched = std::mem::take(&mut self.touched);

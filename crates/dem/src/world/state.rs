@@ -5,7 +5,7 @@
 use super::{BlockPlan, CellState, FeatureContact, PairEnergy, WallSlot, World};
 use crate::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::domain::{CellControl, EnergyLedger};
-use crate::math::{Dim, Vector};
+use crate::math::Dim;
 use crate::neighbor::VerletList;
 
 const MAGIC: &str = "repro-world";
@@ -45,8 +45,6 @@ impl<D: Dim> World<D> {
         e.vectors(&self.x_ref);
         e.u32s(&self.nl.start);
         e.u32s(&self.nl.j);
-        e.u32s(&self.nl.rev_start);
-        e.u32s(&self.nl.rev);
         e.vectors(&self.hist);
         e.u8s(&self.pflags);
         e.u64(self.wall_slots.len() as u64);
@@ -144,8 +142,6 @@ impl<D: Dim> World<D> {
         let nl = VerletList {
             start: d.u32s("the Verlet list")?,
             j: d.u32s("the Verlet list")?,
-            rev_start: d.u32s("the Verlet list")?,
-            rev: d.u32s("the Verlet list")?,
         };
         let hist = d.vectors("tangential histories")?;
         let pflags = d.u8s("pair flags")?;
@@ -247,13 +243,10 @@ impl<D: Dim> World<D> {
         let unbuilt = need_rebuild && nl.start.is_empty() && pairs == 0;
         if !unbuilt
             && (nl.start.len() != n + 1
-                || nl.rev_start.len() != n + 1
-                || nl.rev.len() != pairs
                 || hist.len() != pairs
                 || pflags.len() != pairs
                 || nl.start.last().is_some_and(|&s| s as usize != pairs)
                 || nl.j.iter().any(|&j| j as usize >= n)
-                || nl.rev.iter().any(|&k| k as usize >= pairs)
                 || wall_cand.iter().flatten().any(|&k| k as usize >= n))
         {
             return Err(mismatch("the Verlet list is inconsistent".into()));
@@ -338,7 +331,7 @@ impl<D: Dim> World<D> {
         self.tag = tag;
         self.touched = touched;
         self.x_ref = x_ref;
-        self.rec_force = vec![D::V::zero(); pairs];
+        self.rec_force = vec![];
         self.rec_valid = false;
         self.nl = nl;
         self.hist = hist;
