@@ -228,11 +228,10 @@ impl VerletList {
     /// `image` (a periodic cell's minimum image).
     ///
     /// The particles of one cell share their candidates (the items of the
-    /// neighbouring cells): they are gathered with their positions and radii
-    /// once per run of consecutive particles in the same cell (after the
-    /// spatial re-sort a cell's particles are consecutive) and sorted by
-    /// index, so each row is the candidates above `i` within the cutoff, in
-    /// order, with no per-row sort.
+    /// neighbouring cells that can lie above them): they are gathered with
+    /// their positions and radii once per run of consecutive particles in
+    /// the same cell (after the spatial re-sort a cell's particles are
+    /// consecutive), so each particle scans one contiguous buffer.
     pub fn build_with<D: Dim>(
         x: &[D::V],
         r: &[f64],
@@ -249,48 +248,45 @@ impl VerletList {
                 let mut counts = Vec::with_capacity(hi - lo);
                 let mut js = Vec::with_capacity((hi - lo) * 8);
                 let mut cand: Vec<Candidate<D::V>> = Vec::with_capacity(128);
-                let mut runs: Vec<(u32, u32)> = Vec::with_capacity(27);
                 let mut cand_cell = u32::MAX;
                 for i in lo..hi {
                     let before = js.len();
                     let ci = grid.cell_of[i];
                     if ci != cand_cell {
                         cand_cell = ci;
-                        // the neighbouring cells' items, each cell's ascending;
-                        // cells taken in order of their first item, which
-                        // (a re-sorted world: every cell a run of consecutive
-                        // indices) leaves the whole list sorted, else sort it
-                        runs.clear();
+                        // the neighbouring cells' items that can be partners of
+                        // this cell's particles: a cell's items ascend, so a
+                        // cell whose last item is not above this cell's first
+                        // holds none (after the re-sort, about half the cells)
+                        let s0 = grid.cell_start[ci as usize] as usize;
+                        let first = grid.items[s0];
+                        cand.clear();
                         grid.for_neighbor_cells(ci as usize, D::D, |cell| {
-                            let (s, e) = (grid.cell_start[cell], grid.cell_start[cell + 1]);
-                            if s < e {
-                                runs.push((grid.items[s as usize], cell as u32));
+                            let s = grid.cell_start[cell] as usize;
+                            let e = grid.cell_start[cell + 1] as usize;
+                            if s < e && grid.items[e - 1] > first {
+                                cand.extend(grid.items[s..e].iter().map(|&j| Candidate {
+                                    j,
+                                    r: r[j as usize],
+                                    x: x[j as usize],
+                                }));
                             }
                         });
-                        runs.sort_unstable();
-                        cand.clear();
-                        for &(_, cell) in &runs {
-                            let s = grid.cell_start[cell as usize] as usize;
-                            let e = grid.cell_start[cell as usize + 1] as usize;
-                            cand.extend(grid.items[s..e].iter().map(|&j| Candidate {
-                                j,
-                                r: r[j as usize],
-                                x: x[j as usize],
-                            }));
-                        }
-                        if !cand.windows(2).all(|w| w[0].j < w[1].j) {
-                            cand.sort_unstable_by_key(|c| c.j);
-                        }
                     }
                     let xi = x[i];
                     let ri = r[i] + skin;
-                    let above = cand.partition_point(|c| c.j as usize <= i);
-                    for c in &cand[above..] {
+                    for c in &cand {
+                        if c.j as usize <= i {
+                            continue;
+                        }
                         let cut = ri + c.r;
                         if image(xi - c.x).norm2() < cut * cut {
                             js.push(c.j);
                         }
                     }
+                    // sorted rows: the serial summation order, and history
+                    // lookup by binary search
+                    js[before..].sort_unstable();
                     counts.push((js.len() - before) as u32);
                 }
                 (counts, js)

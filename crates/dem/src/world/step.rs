@@ -77,23 +77,30 @@ impl<D: Dim> World<D> {
                 let base = c * CHUNK;
                 let mut worst = 0.0f64;
                 let mut bad = None;
-                for o in 0..xc.len() {
+                // the chunk's slices of the read-only arrays, of the chunk's
+                // length: indexing them needs no bounds check per particle
+                let len = xc.len();
+                let (fc, tc) = (&f[base..base + len], &t[base..base + len]);
+                let (imc, iic) = (&inv_m[base..base + len], &inv_i[base..base + len]);
+                let xrc = &x_ref[base..base + len];
+                let (vc, wc) = (&mut vc[..len], &mut wc[..len]);
+                for o in 0..len {
                     let k = base + o;
                     if pending {
-                        vc[o] += (f[k] * inv_m[k] + g) * half;
-                        wc[o] += t[k] * (inv_i[k] * half);
+                        vc[o] += (fc[o] * imc[o] + g) * half;
+                        wc[o] += tc[o] * (iic[o] * half);
                     }
-                    vc[o] += (f[k] * inv_m[k] + g) * half;
-                    wc[o] += t[k] * (inv_i[k] * half);
+                    vc[o] += (fc[o] * imc[o] + g) * half;
+                    wc[o] += tc[o] * (iic[o] * half);
                     let d2 = match affine {
                         None => {
                             xc[o] += vc[o] * dt;
-                            (xc[o] - x_ref[k]).norm2()
+                            (xc[o] - xrc[o]).norm2()
                         }
                         Some((grad, scale)) => {
                             let a = D::V::from_fn(|q| grad[q] * xc[o].get(q));
                             xc[o] += (vc[o] + a) * dt;
-                            (xc[o] - D::V::from_fn(|q| x_ref[k].get(q) * scale.get(q))).norm2()
+                            (xc[o] - D::V::from_fn(|q| xrc[o].get(q) * scale.get(q))).norm2()
                         }
                     };
                     if !d2.is_finite() {
