@@ -26,6 +26,7 @@ pub enum DrumModel {
 /// The reference drum (bench/README.md): R = 40 mm, L = 80 mm (x = 0…L),
 /// 16,000 spheres r = 1 mm, ρ = 2500, e = 0.71, μ = 0.5 (particles), 1.5 (walls),
 /// skin 0.5 mm, Fr = 1.
+#[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ReferenceDrum {
     pub radius: f64,
     pub length: f64,
@@ -304,6 +305,64 @@ impl ReferenceDrum {
         Driver::new().run(&mut w, Some(spin_steps))?;
         self.use_model(&mut w, model)?;
         Ok(w)
+    }
+
+    /// The drum made longer to hold `n` particles at this drum's fill: its
+    /// length scaled by `n` / [`ReferenceDrum::particles`], filled with
+    /// copies of `bed` (a prepared bed of this drum: settled and rotating)
+    /// laid end to end along the axis, the copies' particles taken in
+    /// order of their axial position up to `n` (the last copy may be cut).
+    /// Positions, velocities and spins are copied; springs start anew, and
+    /// the end planes of the inner copies are gone: the seams relax in the
+    /// warm steps. Every cross-section away from the seams then holds the
+    /// same bed at the same Fr, so the physics per particle, and with it
+    /// the work per particle-step, is that of the reference drum (the
+    /// scaling benchmark of `repro bench drum --particles`).
+    /// Returns the longer drum (walls spinning at [`ReferenceDrum::omega`])
+    /// and its world.
+    pub fn lengthened(
+        &self,
+        bed: &World<Dim3>,
+        n: usize,
+        model: DrumModel,
+    ) -> Result<(ReferenceDrum, World<Dim3>), DemError> {
+        let base = bed.particles();
+        if base.is_empty() {
+            return Err(DemError::Setup("the bed to repeat is empty".into()));
+        }
+        let copies = n.div_ceil(base.len());
+        let mut all: Vec<(f64, usize, usize)> = (0..copies)
+            .flat_map(|c| {
+                let l = self.length;
+                base.iter()
+                    .enumerate()
+                    .map(move |(k, p)| (p.position[0] + c as f64 * l, c, k))
+            })
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        all.truncate(n);
+        let r_max = base.iter().map(|p| p.radius).fold(0.0, f64::max);
+        let x_max = all.last().map_or(0.0, |a| a.0);
+        let long = ReferenceDrum {
+            length: (self.length * n as f64 / base.len() as f64).max(x_max + r_max),
+            particles: n,
+            ..*self
+        };
+        let mut w = long.world(model);
+        for (id, &(x, _, k)) in all.iter().enumerate() {
+            let p = &base[k];
+            w.add_particle(ParticleInit {
+                id: id as u64,
+                position: Vector3::new(x, p.position[1], p.position[2]),
+                velocity: p.velocity.into(),
+                omega: p.omega.into(),
+                radius: p.radius,
+                species: p.species,
+                tag: p.tag,
+            });
+        }
+        long.spin(&mut w, long.omega);
+        Ok((long, w))
     }
 
     /// Switch a bed prepared with the Hooke law (as [`ReferenceDrum::prepared`]

@@ -78,12 +78,18 @@ impl<D: Dim> World<D> {
         take(&mut self.x_ref, sel);
         let nw = self.walls.len();
         if nw > 0 {
-            let mut ws = Vec::with_capacity(sel.len() * nw);
-            for &k in sel {
-                ws.extend_from_slice(&self.wall_slots[k * nw..(k + 1) * nw]);
-            }
-            self.wall_slots = ws;
-            self.wall_touch = self.wall_slots.iter().map(|s| s.flags & 1).collect();
+            let old = &self.wall_slots;
+            self.wall_slots = sel
+                .par_iter()
+                .with_min_len(CHUNK)
+                .flat_map_iter(|&k| old[k * nw..(k + 1) * nw].iter().copied())
+                .collect();
+            self.wall_touch = self
+                .wall_slots
+                .par_iter()
+                .with_min_len(CHUNK)
+                .map(|s| s.flags & 1)
+                .collect();
         }
         if !self.feat.is_empty() {
             let mut old = std::mem::take(&mut self.feat);

@@ -45,7 +45,10 @@ pub(crate) struct Hit<D: Dim> {
 /// pairs that cross blocks listed once per list build.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct BlockPlan {
-    pub block: usize,
+    /// The block count it was made for.
+    pub blocks: usize,
+    /// First particle of each block (nblocks + 1 entries).
+    pub pb: Vec<usize>,
     /// First pair index of each block's rows (nblocks + 1 entries).
     pub kb: Vec<usize>,
     /// (row i, pair k) of pairs whose partner lies in a later block, by block.
@@ -61,17 +64,41 @@ pub(crate) struct BlockPlan {
 }
 
 impl BlockPlan {
-    fn new(nl: &VerletList, n: usize, block: usize) -> Self {
-        let nblocks = n.div_ceil(block).max(1);
-        let kb: Vec<usize> = (0..=nblocks)
-            .map(|b| nl.start[(b * block).min(n)] as usize)
-            .collect();
+    /// The plan of `blocks` blocks of about equal work: the bounds split
+    /// the particles so that each block holds about the same number of
+    /// list pairs plus particles (a dense bed and its dilute surface cost
+    /// alike per block, which equal particle counts do not), each block at
+    /// least `MIN_BLOCK` particles.
+    fn new(nl: &VerletList, n: usize, blocks: usize) -> Self {
+        let nblocks = blocks.min(n / MIN_BLOCK).max(1);
+        // work before particle i: its pairs and particles, 2 units each
+        let work = |i: usize| nl.start[i] as usize + 2 * i;
+        let total = work(n);
+        let mut pb = vec![0usize];
+        for b in 1..nblocks {
+            let target = total * b / nblocks;
+            // the first i with work(i) ≥ target (work grows with i), kept
+            // MIN_BLOCK from the previous bound and from the room the
+            // remaining blocks need
+            let (mut lo, mut hi) = (pb[b - 1] + MIN_BLOCK, n - (nblocks - b) * MIN_BLOCK);
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if work(mid) < target {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            pb.push(lo);
+        }
+        pb.push(n);
+        let kb: Vec<usize> = pb.iter().map(|&i| nl.start[i] as usize).collect();
         let mut remote = vec![];
         let mut remote_start = vec![0];
         let mut inc: Vec<(u32, u32, u32)> = vec![];
         for b in 0..nblocks {
-            let i1 = ((b + 1) * block).min(n);
-            for i in b * block..i1 {
+            let i1 = pb[b + 1];
+            for i in pb[b]..i1 {
                 for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                     let j = nl.j[k] as usize;
                     if j >= i1 {
@@ -87,15 +114,16 @@ impl BlockPlan {
         let mut incoming_start = vec![0];
         let mut q = 0;
         for b in 0..nblocks {
-            let end = ((b + 1) * block).min(n) as u32;
+            let end = pb[b + 1] as u32;
             while q < inc.len() && inc[q].0 < end {
-                incoming.push((inc[q].0 - (b * block) as u32, inc[q].2));
+                incoming.push((inc[q].0 - pb[b] as u32, inc[q].2));
                 q += 1;
             }
             incoming_start.push(incoming.len());
         }
         BlockPlan {
-            block,
+            blocks,
+            pb,
             no_ledger: vec![0; kb.len()],
             kb,
             remote,
@@ -328,13 +356,9 @@ impl<D: Dim> World<D> {
         // The block partition does not change the result (see above), so it
         // may follow the thread count: few large blocks keep remote pairs rare.
         let threads = rayon::current_num_threads();
-        let block = if threads == 1 {
-            n.max(1)
-        } else {
-            n.div_ceil(2 * threads).max(MIN_BLOCK)
-        };
-        if self.plan.block != block || self.plan.kb.is_empty() {
-            self.plan = BlockPlan::new(&self.nl, n, block);
+        let blocks = if threads == 1 { 1 } else { 2 * threads };
+        if self.plan.blocks != blocks || self.plan.kb.is_empty() {
+            self.plan = BlockPlan::new(&self.nl, n, blocks);
             self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
         }
         let record = self.record;
@@ -422,11 +446,12 @@ impl<D: Dim> World<D> {
         // incoming remote pairs (by particle, then pair index), the serial loop
         // over local pairs, then the block's wall contacts
         let nw = this.walls.len();
-        let wb: Vec<usize> = (0..kb.len()).map(|b| (b * block).min(n) * nw).collect();
+        let pb = &plan.pb;
+        let wb: Vec<usize> = pb.iter().map(|&i| i * nw).collect();
         // per-particle feature contacts (multi-contact walls), else empty slices
         let multi = !feat.is_empty();
         let fbounds: Vec<usize> = (0..kb.len())
-            .map(|b| if multi { (b * block).min(n) } else { 0 })
+            .map(|b| if multi { pb[b] } else { 0 })
             .collect();
         let rf_r = &remote_force;
         let recs: Vec<Option<&mut [D::V]>> = if record {
@@ -443,9 +468,10 @@ impl<D: Dim> World<D> {
             .zip(recs)
             .zip(split_blocks(&mut energy, energy_bounds))
             .zip(
-                f.par_chunks_mut(block)
-                    .zip(t.par_chunks_mut(block))
-                    .zip(touched.par_chunks_mut(block)),
+                split_blocks(&mut f, pb)
+                    .into_par_iter()
+                    .zip(split_blocks(&mut t, pb))
+                    .zip(split_blocks(&mut touched, pb)),
             )
             .zip(
                 split_blocks(&mut wall_slots, &wb)
@@ -458,7 +484,7 @@ impl<D: Dim> World<D> {
                 |(b, (((((hb, flb), rec), eb), ((fb, tb), tch)), ((wsb, wtb), fcb)))| {
                     let mut bad = None;
                     let mut badw = None;
-                    let (i0, i1) = (b * block, ((b + 1) * block).min(n));
+                    let (i0, i1) = (pb[b], pb[b + 1]);
                     fb.iter_mut().for_each(|v| *v = D::V::zero());
                     tb.iter_mut().for_each(|v| *v = D::A::zero());
                     for &(po, ri) in
