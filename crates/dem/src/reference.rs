@@ -410,6 +410,51 @@ mod tests {
     }
 
     #[test]
+    fn a_lengthened_drum_repeats_the_bed_along_the_axis_at_the_same_fill() {
+        // a 100-particle "bed" on a line through the drum
+        let d = ReferenceDrum {
+            particles: 100,
+            ..Default::default()
+        };
+        let mut bed = d.world(DrumModel::Hooke);
+        for k in 0..100u64 {
+            bed.add_particle(ParticleInit {
+                id: 99 - k,
+                position: Vector3::new(0.0004 + 0.0008 * k as f64, 0.001 * (k % 7) as f64, -0.02),
+                velocity: Vector3::new(0.0, 0.1 * k as f64, 0.0),
+                omega: Vector3::zeros(),
+                radius: 0.0003,
+                species: 0,
+                tag: k as u32,
+            });
+        }
+        let (long, w) = d.lengthened(&bed, 250, DrumModel::Hooke).unwrap();
+        assert_eq!(w.len(), 250);
+        assert_eq!(long.particles, 250);
+        assert!(
+            (long.length - 2.5 * d.length).abs() < 1e-12,
+            "{}",
+            long.length
+        );
+        let ps = w.particles();
+        // copy c of bed particle k sits at x_k + c L, with its y, z, velocity
+        let base = bed.particles();
+        for (n, p) in ps.iter().enumerate() {
+            let (c, k) = (n / 100, n % 100);
+            let b = base.iter().find(|b| b.tag == k as u32).unwrap();
+            assert!((p.position[0] - (b.position[0] + c as f64 * d.length)).abs() < 1e-12);
+            assert_eq!(
+                (p.position[1], p.position[2]),
+                (b.position[1], b.position[2])
+            );
+            assert_eq!(p.velocity, b.velocity);
+            assert!(p.position[0] < long.length);
+        }
+        // walls: the mantle and the two end planes, the far one moved out
+        assert_eq!(w.walls().len(), 3);
+    }
+
+    #[test]
     fn hooke_constants_match_the_liggghts_deck() {
         // bench/README: particle–particle kn = 1090.8, particle–wall kn = 1653.4 N/m, γ = 1.6381e-2, 2.8521e-2
         let d = ReferenceDrum::default();

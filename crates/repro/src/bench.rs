@@ -61,7 +61,10 @@ pub enum BenchCmd {
         spin_steps: u64,
         #[arg(long, default_value_t = 500)]
         warm_steps: u64,
-        /// Number of particles (default: the reference 16,000).
+        /// Number of particles (default: the reference 16,000). Another count
+        /// runs a longer drum at the same fill and Fr: the prepared 16,000-
+        /// sphere bed repeated along the axis, cut at N (the scaling
+        /// benchmark: the work per particle-step stays that of the reference).
         #[arg(long)]
         particles: Option<usize>,
         #[arg(long, default_value_t = 1)]
@@ -144,9 +147,13 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             let pool = b.build().context("thread pool")?;
             let nthreads = pool.current_num_threads();
             pool.install(|| -> Result<i32> {
+                // the bed is always the reference drum's; another particle
+                // count is that bed repeated in a longer drum at the same
+                // fill and Fr (`ReferenceDrum::lengthened`)
                 let mut drum = ReferenceDrum::default();
-                if let Some(n) = particles {
-                    drum.particles = n;
+                if particles == Some(0) {
+                    eprintln!("error: --particles 0: give at least one particle");
+                    return Ok(2);
                 }
                 let dm = match model {
                     Model::Hooke => DrumModel::Hooke,
@@ -184,10 +191,18 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                         w
                     }
                 };
+                if let Some(n) = particles.filter(|&n| n != drum.particles) {
+                    let (long, lw) = drum.lengthened(&w, n, DrumModel::Hooke)?;
+                    drum = long;
+                    w = lw;
+                }
                 if let Walls::Mesh = walls {
                     // the same particles (ids, positions, velocities, spins)
-                    // in the rotating mesh drum; springs start anew
-                    let mut m = drum.mesh_world(DrumModel::Hooke, drum.drum_mesh(72, 24, 0.004));
+                    // in the rotating mesh drum; springs start anew. The
+                    // mantle keeps the STL drum's 80 mm / 24 rings per
+                    // length when the drum is longer.
+                    let rings = (24.0 * drum.length / ReferenceDrum::default().length).round() as usize;
+                    let mut m = drum.mesh_world(DrumModel::Hooke, drum.drum_mesh(72, rings.max(1), 0.004));
                     for p in w.particles() {
                         m.add_particle(dem::ParticleInit {
                             id: p.id,
