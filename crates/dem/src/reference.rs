@@ -354,11 +354,7 @@ impl ReferenceDrum {
             w.add_particle(ParticleInit {
                 id: id as u64,
                 position: Vector3::new(x, p.position[1], p.position[2]),
-                velocity: p.velocity.into(),
-                omega: p.omega.into(),
-                radius: p.radius,
-                species: p.species,
-                tag: p.tag,
+                ..p.into()
             });
         }
         long.spin(&mut w, long.omega);
@@ -450,7 +446,7 @@ mod tests {
             assert_eq!(p.velocity, b.velocity);
             assert!(p.position[0] < long.length);
         }
-        // walls: the mantle and the two end planes, the far one moved out
+        // the same walls as the reference drum: mantle and two end planes
         assert_eq!(w.walls().len(), 3);
     }
 

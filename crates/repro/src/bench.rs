@@ -203,16 +203,8 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                     // length when the drum is longer.
                     let rings = (24.0 * drum.length / ReferenceDrum::default().length).round() as usize;
                     let mut m = drum.mesh_world(DrumModel::Hooke, drum.drum_mesh(72, rings.max(1), 0.004));
-                    for p in w.particles() {
-                        m.add_particle(dem::ParticleInit {
-                            id: p.id,
-                            position: p.position.into(),
-                            velocity: p.velocity.into(),
-                            omega: p.omega.into(),
-                            radius: p.radius,
-                            species: p.species,
-                            tag: p.tag,
-                        });
+                    for p in &w.particles() {
+                        m.add_particle(p.into());
                     }
                     drum.spin(&mut m, drum.omega);
                     w = m;

@@ -12,9 +12,8 @@
 //!    (tangential histories are carried across);
 //! 3. pair pass over the half list (`pairs`: parallel over blocks of
 //!    consecutive particles, in the serial loop's order), then the wall
-//!    contacts; every particle
-//!    that touched something gets its "touched since last cleared" flag set
-//!    ([`World::take_touched`]);
+//!    contacts; every particle that touched something gets its "touched
+//!    since last cleared" flag set ([`World::take_touched`]);
 //! 4. the second half kick, deferred to the next step's drift pass.
 //!
 //! No step depends on the thread count or on hash-map order, so results are

@@ -20,6 +20,22 @@ pub struct ParticleState {
     pub tag: u32,
 }
 
+/// A 3D particle as it was output, to add to another world (the same id,
+/// state and labels).
+impl From<&ParticleState> for super::ParticleInit<crate::math::Dim3> {
+    fn from(p: &ParticleState) -> Self {
+        super::ParticleInit {
+            id: p.id,
+            position: p.position.into(),
+            velocity: p.velocity.into(),
+            omega: p.omega.into(),
+            radius: p.radius,
+            species: p.species,
+            tag: p.tag,
+        }
+    }
+}
+
 /// One contact in a contact snapshot.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ContactState {
