@@ -27,6 +27,7 @@ pub mod neighbor;
 pub mod packing;
 pub mod reference;
 pub mod rng;
+pub mod shape;
 pub mod sink;
 pub mod timestep;
 pub mod wall;
@@ -37,5 +38,8 @@ pub use domain::{CellControl, Domain, EnergyLedger, PeriodicCell};
 pub use error::DemError;
 pub use math::{Dim, Dim2, Dim3, Vector};
 pub use mesh::{MeshError, MeshWall, TriangleMesh};
-pub use wall::{Cylinder, FeatureProbe, Plane, SurfaceMotion, Wall};
+pub use shape::Shape;
+pub use wall::{
+    ControlledPlane, Cylinder, FeatureProbe, Plane, SurfaceMotion, Wall, WallControl, WallLoad,
+};
 pub use world::{ContactState, MassModel, ParticleInit, ParticleState, World, WorldConfig};

@@ -135,6 +135,18 @@ pub trait Dim: Copy + Send + Sync + Debug + Default + 'static {
     fn vec_from3(c: [f64; 3]) -> Self::V {
         Self::V::from_fn(|k| c[k])
     }
+    /// A particle's orientation: an angle (rad) in 2D; nothing yet in 3D,
+    /// where only round particles exist (room for a unit quaternion).
+    type Orient: Copy + Send + Sync + Debug + Default + PartialEq + 'static;
+    /// The orientation after turning at `w` for `dt`.
+    fn turn(o: Self::Orient, w: Self::A, dt: f64) -> Self::Orient;
+    /// The body's long axis (its x axis) in the world frame.
+    fn body_axis(o: Self::Orient) -> Self::V;
+    /// The orientation as an angle about z (0 in 3D), for output.
+    fn orient_angle(o: Self::Orient) -> f64;
+    /// The orientation of angle `a` about z (`None` where the dimension
+    /// has no orientation yet: 3D).
+    fn orient_from_angle(a: f64) -> Option<Self::Orient>;
     /// A triangle-mesh wall in this dimension (3D only; `None` in 2D).
     fn mesh_wall(m: crate::mesh::MeshWall) -> Option<Box<dyn crate::wall::Wall<Self>>>;
 }
@@ -148,6 +160,22 @@ impl Dim for Dim2 {
     const D: usize = 2;
     type V = Vector2<f64>;
     type A = f64;
+    type Orient = f64;
+    #[inline(always)]
+    fn turn(o: f64, w: f64, dt: f64) -> f64 {
+        o + w * dt
+    }
+    #[inline(always)]
+    fn body_axis(o: f64) -> Vector2<f64> {
+        let (s, c) = o.sin_cos();
+        Vector2::new(c, s)
+    }
+    fn orient_angle(o: f64) -> f64 {
+        o
+    }
+    fn orient_from_angle(a: f64) -> Option<f64> {
+        Some(a)
+    }
     #[inline(always)]
     fn cross_av(w: f64, v: Vector2<f64>) -> Vector2<f64> {
         Vector2::new(-w * v.y, w * v.x)
@@ -169,6 +197,19 @@ impl Dim for Dim3 {
     const D: usize = 3;
     type V = Vector3<f64>;
     type A = Vector3<f64>;
+    type Orient = ();
+    #[inline(always)]
+    fn turn(_o: (), _w: Vector3<f64>, _dt: f64) {}
+    #[inline(always)]
+    fn body_axis(_o: ()) -> Vector3<f64> {
+        Vector3::x()
+    }
+    fn orient_angle(_o: ()) -> f64 {
+        0.0
+    }
+    fn orient_from_angle(_a: f64) -> Option<()> {
+        None
+    }
     #[inline(always)]
     fn cross_av(w: Vector3<f64>, v: Vector3<f64>) -> Vector3<f64> {
         Vector3::new(

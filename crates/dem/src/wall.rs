@@ -111,6 +111,22 @@ pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
     }
     /// The world has just refreshed this wall's candidates.
     fn mark_candidates(&mut self) {}
+    /// Whether the wall moves by the load of its contacts (a servo): the
+    /// world then hands it [`Wall::set_load`] after every force evaluation.
+    fn wants_load(&self) -> bool {
+        false
+    }
+    /// The summed load of the wall's contacts at the last evaluation.
+    fn set_load(&mut self, _load: WallLoad<D>) {}
+    /// Change how the wall is driven (a [`ControlledPlane`]); `false` where
+    /// the wall has no control.
+    fn set_control(&mut self, _c: WallControl) -> bool {
+        false
+    }
+    /// A plane wall's current point and unit normal (`None` otherwise).
+    fn plane(&self) -> Option<(D::V, D::V)> {
+        None
+    }
     /// Write the wall's state (geometry and motion: everything `advance`
     /// and `set_motion` can change) into a checkpoint.
     fn save_state(&self, e: &mut Encoder);
@@ -153,6 +169,9 @@ impl<D: Dim> Plane<D> {
 }
 
 impl<D: Dim> Wall<D> for Plane<D> {
+    fn plane(&self) -> Option<(D::V, D::V)> {
+        Some((self.point, self.normal))
+    }
     #[inline]
     fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>> {
         let h = (x - self.point).dot(self.normal);
@@ -180,6 +199,174 @@ impl<D: Dim> Wall<D> for Plane<D> {
         self.point = d.vector("plane")?;
         self.normal = d.vector("plane")?;
         self.motion = SurfaceMotion::restore(d)?;
+        Ok(())
+    }
+}
+
+/// The load of a wall's contacts at one force evaluation, summed over the
+/// particles in storage order (the same for any thread count).
+#[derive(Copy, Clone, Debug, Default)]
+pub struct WallLoad<D: Dim> {
+    /// Sum of the contact forces on the particles (the wall feels −force).
+    pub force: D::V,
+    /// Number of contact points.
+    pub contacts: u32,
+    /// Sum of the contacts' normal stiffness k_n (N/m).
+    pub stiffness: f64,
+    /// Extent of all particles (bounding radii included) along each axis:
+    /// the span that a stress-controlled wall loads.
+    pub extent: [f64; 3],
+}
+
+/// How a [`ControlledPlane`] moves along its normal.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum WallControl {
+    /// At `velocity` (m/s) along the normal: > 0 moves into the particles.
+    Velocity(f64),
+    /// Holding the normal `stress` (N/m in 2D, Pa in 3D; compression > 0)
+    /// on the span of the particles, as a first-order servo: the wall moves
+    /// at (F₀ − F)/(K τ), with F₀ = stress × span, F the normal load, K the
+    /// summed contact stiffness and τ = `response` (s), capped at
+    /// `max_speed`; at `max_speed` towards the particles when untouched.
+    Stress {
+        stress: f64,
+        response: f64,
+        max_speed: f64,
+    },
+}
+
+/// A plane (a line in 2D) whose position is driven along its normal: by a
+/// set velocity, or by a stress servo reading its contacts' summed load
+/// (spec C.2: the biaxial box's top wall at constant velocity, its right
+/// wall at σ₀). The normal must be along an axis for stress control (the
+/// span is the particles' extent across it).
+#[derive(Clone, Debug)]
+pub struct ControlledPlane<D: Dim> {
+    pub plane: Plane<D>,
+    pub control: WallControl,
+    /// Current speed along the normal (m/s).
+    pub speed: f64,
+    /// Displacement since the candidates were last refreshed (m).
+    moved: f64,
+}
+
+impl<D: Dim> ControlledPlane<D> {
+    /// The wall; `None` when stress control has a normal off the axes.
+    pub fn new(point: D::V, normal: D::V, control: WallControl) -> Option<Self> {
+        let plane = Plane::<D>::new(point, normal);
+        let axis_aligned = (0..D::D).any(|k| plane.normal.get(k).abs() == 1.0);
+        if matches!(control, WallControl::Stress { .. }) && !axis_aligned {
+            return None;
+        }
+        let speed = match control {
+            WallControl::Velocity(v) => v,
+            WallControl::Stress { .. } => 0.0,
+        };
+        Some(ControlledPlane {
+            plane,
+            control,
+            speed,
+            moved: 0.0,
+        })
+    }
+    /// The span the stress acts on: the extent across the normal (2D), the
+    /// product of the two extents across it (3D).
+    fn span(&self, extent: [f64; 3]) -> f64 {
+        let axis = (0..D::D)
+            .find(|&k| self.plane.normal.get(k).abs() == 1.0)
+            .unwrap_or(0);
+        (0..D::D)
+            .filter(|&k| k != axis)
+            .map(|k| extent[k])
+            .product()
+    }
+}
+
+impl<D: Dim> Wall<D> for ControlledPlane<D> {
+    #[inline]
+    fn probe(&self, x: D::V, r: f64) -> Option<WallProbe<D>> {
+        self.plane.probe(x, r)
+    }
+    fn velocity_at(&self, _x: D::V) -> D::V {
+        self.plane.normal * self.speed
+    }
+    fn advance(&mut self, _t: f64, dt: f64) {
+        self.plane.point += self.plane.normal * (self.speed * dt);
+        self.moved += (self.speed * dt).abs();
+    }
+    fn kind(&self) -> &'static str {
+        "controlled plane"
+    }
+    fn moved_since_mark(&self) -> f64 {
+        self.moved
+    }
+    fn mark_candidates(&mut self) {
+        self.moved = 0.0;
+    }
+    fn wants_load(&self) -> bool {
+        matches!(self.control, WallControl::Stress { .. })
+    }
+    fn set_load(&mut self, load: WallLoad<D>) {
+        if let WallControl::Stress {
+            stress,
+            response,
+            max_speed,
+        } = self.control
+        {
+            let target = stress * self.span(load.extent);
+            let normal_load = load.force.dot(self.plane.normal);
+            self.speed = if load.contacts == 0 || load.stiffness <= 0.0 {
+                max_speed
+            } else {
+                ((target - normal_load) / (load.stiffness * response)).clamp(-max_speed, max_speed)
+            };
+        }
+    }
+    fn set_control(&mut self, c: WallControl) -> bool {
+        self.control = c;
+        if let WallControl::Velocity(v) = c {
+            self.speed = v;
+        }
+        true
+    }
+    fn plane(&self) -> Option<(D::V, D::V)> {
+        Some((self.plane.point, self.plane.normal))
+    }
+    fn save_state(&self, e: &mut Encoder) {
+        e.vector(self.plane.point);
+        e.vector(self.plane.normal);
+        match self.control {
+            WallControl::Velocity(v) => {
+                e.u64(0);
+                e.f64(v);
+            }
+            WallControl::Stress {
+                stress,
+                response,
+                max_speed,
+            } => {
+                e.u64(1);
+                e.f64(stress);
+                e.f64(response);
+                e.f64(max_speed);
+            }
+        }
+        e.f64(self.speed);
+        e.f64(self.moved);
+    }
+    fn restore_state(&mut self, d: &mut Decoder<'_>) -> Result<(), CheckpointError> {
+        self.plane.point = d.vector("controlled plane")?;
+        self.plane.normal = d.vector("controlled plane")?;
+        self.control = match d.u64("controlled plane")? {
+            0 => WallControl::Velocity(d.f64("controlled plane")?),
+            _ => WallControl::Stress {
+                stress: d.f64("controlled plane")?,
+                response: d.f64("controlled plane")?,
+                max_speed: d.f64("controlled plane")?,
+            },
+        };
+        self.speed = d.f64("controlled plane")?;
+        self.moved = d.f64("controlled plane")?;
         Ok(())
     }
 }

@@ -79,6 +79,7 @@ impl MassModel {
 #[derive(Copy, Clone, Debug)]
 pub struct ParticleInit<D: Dim> {
     pub id: u64,
+    // (shape and orientation: [`World::add_shaped_particle`])
     pub position: D::V,
     pub velocity: D::V,
     pub omega: D::A,
@@ -133,6 +134,13 @@ pub struct World<D: Dim> {
     pub(crate) inv_i: Vec<f64>,
     pub(crate) species: Vec<u32>,
     pub(crate) tag: Vec<u32>,
+    /// Orientation (an angle in 2D; zero-sized in 3D).
+    pub(crate) orient: Vec<D::Orient>,
+    /// Shaped worlds only (else empty): per particle, half its core
+    /// segment's length (0 for round particles) and its cap radius (`r`
+    /// is then the bounding radius, which the neighbour search uses).
+    pub(crate) half: Vec<f64>,
+    pub(crate) cap: Vec<f64>,
     /// 1 where the particle touched another particle or a wall (overlap > 0)
     /// at some force evaluation since the flags were last cleared: set by the
     /// pair pass, read and cleared by observers (see [`World::take_touched`]).
@@ -140,13 +148,19 @@ pub struct World<D: Dim> {
     pub(crate) x_ref: Vec<D::V>,
     /// Tangential spring of each Verlet-list pair.
     pub(crate) hist: Vec<D::V>,
-    /// Per pair: bit 0 touching, bit 1 sliding (kept apart from `hist` so that
+    /// Shaped worlds only (else empty): the spring of each pair's second
+    /// contact point (side–side contacts have two, [`crate::shape`]).
+    pub(crate) hist2: Vec<D::V>,
+    /// Per pair: bit 0 touching, bit 1 sliding, bit 2 the second point
+    /// touching, bit 3 it slides (kept apart from `hist` so that
     /// the many non-touching pairs cost one byte of traffic).
     pub(crate) pflags: Vec<u8>,
     /// Pass-A forces of the block-crossing pairs (indexed like `plan.remote`).
     pub(crate) remote_force: Vec<PairForce<D>>,
     /// Force on i of every touching pair, written only while recording.
     pub(crate) rec_force: Vec<D::V>,
+    /// The same for the second contact point (shaped worlds).
+    pub(crate) rec_force2: Vec<D::V>,
     record: bool,
     rec_valid: bool,
     /// The second half kick of the last step has not been applied to `v`, `w`
@@ -161,6 +175,10 @@ pub struct World<D: Dim> {
     /// of `wall_slots[..].flags & 1`, so that the many non-touching checks do
     /// not pull the wide slots through the cache.
     pub(crate) wall_touch: Vec<u8>,
+    /// Shaped worlds only (else empty): per (particle, analytic wall), the
+    /// contact of the segment's + end (`wall_slots` holds the − end's, or
+    /// a round particle's).
+    pub(crate) wall_slots2: Vec<WallSlot<D>>,
     /// Per wall, the particles (sorted) within `skin` of it at the last list
     /// build: only they can touch it before the next build, since nothing
     /// moves more than skin/2 in between (analytic walls do not move; a wall

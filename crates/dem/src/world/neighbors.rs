@@ -76,7 +76,19 @@ impl<D: Dim> World<D> {
         take(&mut self.tag, sel);
         take(&mut self.touched, sel);
         take(&mut self.x_ref, sel);
+        take(&mut self.orient, sel);
         let nw = self.walls.len();
+        if self.shaped() {
+            take(&mut self.half, sel);
+            take(&mut self.cap, sel);
+            if nw > 0 {
+                let old = &self.wall_slots2;
+                self.wall_slots2 = sel
+                    .iter()
+                    .flat_map(|&k| old[k * nw..(k + 1) * nw].iter().copied())
+                    .collect();
+            }
+        }
         if nw > 0 {
             let old = &self.wall_slots;
             self.wall_slots = sel
@@ -90,6 +102,10 @@ impl<D: Dim> World<D> {
                 .with_min_len(CHUNK)
                 .map(|s| s.flags & 1)
                 .collect();
+            // a shaped particle's + end touching counts too
+            for (t, s) in self.wall_touch.iter_mut().zip(&self.wall_slots2) {
+                *t |= s.flags & 1;
+            }
         }
         if !self.feat.is_empty() {
             let mut old = std::mem::take(&mut self.feat);
@@ -155,6 +171,13 @@ impl<D: Dim> World<D> {
         let old_nl = std::mem::take(&mut self.nl);
         let old_hist = std::mem::take(&mut self.hist);
         let old_flags = std::mem::take(&mut self.pflags);
+        let old_hist2 = std::mem::take(&mut self.hist2);
+        let shaped = self.shaped();
+        let mut hist2 = if shaped {
+            vec![D::V::zero(); nl.pairs()]
+        } else {
+            vec![]
+        };
         let mut hist = vec![D::V::zero(); nl.pairs()];
         let mut flags = vec![0u8; nl.pairs()];
         if !old_hist.is_empty() {
@@ -166,14 +189,14 @@ impl<D: Dim> World<D> {
                 new_of[o as usize] = k as u32;
             }
             let old_rows = old_nl.start.len().saturating_sub(1);
-            let moved: Vec<(usize, D::V, u8)> = (0..old_rows.div_ceil(CHUNK))
+            let moved: Vec<(usize, D::V, D::V, u8)> = (0..old_rows.div_ceil(CHUNK))
                 .into_par_iter()
                 .flat_map_iter(|c| {
                     let (a0, a1) = (c * CHUNK, ((c + 1) * CHUNK).min(old_rows));
                     let mut out = vec![];
                     for a in a0..a1 {
                         for ok in old_nl.start[a] as usize..old_nl.start[a + 1] as usize {
-                            if old_flags[ok] & 1 == 0 {
+                            if old_flags[ok] & 5 == 0 {
                                 continue;
                             }
                             let (ni, nj) = (new_of[a], new_of[old_nl.j[ok] as usize]);
@@ -186,21 +209,29 @@ impl<D: Dim> World<D> {
                                 (nj, ni, -1.0)
                             };
                             if let Some(k) = nl.find(i as usize, j) {
-                                out.push((k, old_hist[ok] * sign, old_flags[ok]));
+                                // (a two-point contact's points are ordered by
+                                // the lower id's axis: the flip keeps them)
+                                let h2 = old_hist2.get(ok).map_or(D::V::zero(), |&h| h * sign);
+                                out.push((k, old_hist[ok] * sign, h2, old_flags[ok]));
                             }
                         }
                     }
                     out
                 })
                 .collect();
-            for (k, h, fl) in moved {
+            for (k, h, h2, fl) in moved {
                 hist[k] = h;
                 flags[k] = fl;
+                if shaped {
+                    hist2[k] = h2;
+                }
             }
         }
         // the recorded forces take room only while recording (the pair
         // pass sizes them)
         self.rec_force = vec![];
+        self.rec_force2 = vec![];
+        self.hist2 = hist2;
         if self.cell.is_some() {
             self.pair_energy = vec![PairEnergy::default(); hist.len()];
         }

@@ -6,6 +6,7 @@ use super::World;
 use crate::contact::LawKind;
 use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
+use crate::shape::{Body, ContactPoints, segment_contacts};
 use rayon::prelude::*;
 
 /// One particle in an output frame (ordered by id), padded to 3D.
@@ -15,9 +16,13 @@ pub struct ParticleState {
     pub position: [f64; 3],
     pub velocity: [f64; 3],
     pub omega: [f64; 3],
+    /// Radius (elongated shapes: the bounding radius).
     pub radius: f64,
     pub species: u32,
     pub tag: u32,
+    /// Orientation angle about z (rad; 0 in 3D).
+    pub angle: f64,
+    pub shape: crate::shape::Shape,
 }
 
 /// A 3D particle as it was output, to add to another world (the same id,
@@ -56,6 +61,13 @@ pub struct ContactState {
     /// Tangential force vector on i.
     pub ft: [f64; 3],
     pub sliding: bool,
+    /// How many of the two bodies are elongated (0: disk–disk or a round
+    /// particle on a wall, 1: disk–rcr or an rcr on a wall, 2: rcr–rcr):
+    /// the contact type of the partial tensors.
+    pub elongated: u8,
+    /// The second point of a two-point (side–side, or both ends on a wall)
+    /// contact.
+    pub second: bool,
 }
 
 /// Chunk sums in a fixed order: bitwise independent of the thread count.
@@ -86,15 +98,18 @@ impl<D: Dim> World<D> {
         for i in 0..n {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
             {
-                if self.pflags[k] & 1 != 0 {
-                    c[i] += 1;
-                    c[self.nl.j[k] as usize] += 1;
-                }
+                // (a two-point contact counts once per point)
+                let points = (self.pflags[k] & 1) as u32 + ((self.pflags[k] >> 2) & 1) as u32;
+                c[i] += points;
+                c[self.nl.j[k] as usize] += points;
             }
         }
         let nw = self.walls.len();
-        for (q, &t) in self.wall_touch.iter().enumerate() {
-            c[q / nw.max(1)] += t as u32;
+        for (q, s) in self.wall_slots.iter().enumerate() {
+            c[q / nw.max(1)] += (s.flags & 1) as u32;
+        }
+        for (q, s) in self.wall_slots2.iter().enumerate() {
+            c[q / nw.max(1)] += (s.flags & 1) as u32;
         }
         for (k, fc) in self.feat.iter().enumerate() {
             c[k] += fc.len() as u32;
@@ -127,7 +142,7 @@ impl<D: Dim> World<D> {
 
     /// Touching particle pairs at the last evaluation.
     pub fn touching_pairs(&self) -> usize {
-        self.pflags.iter().filter(|&&f| f & 1 != 0).count()
+        self.pflags.iter().filter(|&&f| f & 5 != 0).count()
     }
 
     /// Store every touching pair's force at each evaluation so that
@@ -168,6 +183,8 @@ impl<D: Dim> World<D> {
                 radius: self.r[k],
                 species: self.species[k],
                 tag: self.tag[k],
+                angle: D::orient_angle(self.orient[k]),
+                shape: self.shape_at(k),
             })
             .collect()
     }
@@ -179,7 +196,7 @@ impl<D: Dim> World<D> {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
             {
                 let fl = self.pflags[k];
-                if fl & 1 == 0 {
+                if fl & 5 == 0 {
                     continue;
                 }
                 assert!(
@@ -193,6 +210,35 @@ impl<D: Dim> World<D> {
                 } else {
                     (j, i, -1.0)
                 };
+                if self.shaped() && (self.half[i] > 0.0 || self.half[j] > 0.0) {
+                    let elongated = (self.half[i] > 0.0) as u8 + (self.half[j] > 0.0) as u8;
+                    let cps = self.pair_points(i, j);
+                    let forces = [self.rec_force[k], self.rec_force2[k]];
+                    for (q, cp) in cps.points.iter().enumerate() {
+                        let Some(c) = cp else { continue };
+                        if fl & (1 << (2 * q)) == 0 {
+                            continue;
+                        }
+                        let force = forces[q] * sign;
+                        let n = c.normal * sign;
+                        let fnm = force.dot(n);
+                        out.push(ContactState {
+                            i: self.id[a],
+                            j: Some(self.id[b]),
+                            wall: None,
+                            point: c.point.to3(),
+                            normal: n.to3(),
+                            branch: (self.x[b] - self.x[a]).to3(),
+                            overlap: c.delta,
+                            fn_mag: fnm,
+                            ft: (force - n * fnm).to3(),
+                            sliding: fl & (2 << (2 * q)) != 0,
+                            elongated,
+                            second: q == 1,
+                        });
+                    }
+                    continue;
+                }
                 let d = self.image(self.x[a] - self.x[b]);
                 let dist = d.norm();
                 let n = d * (1.0 / dist);
@@ -212,14 +258,21 @@ impl<D: Dim> World<D> {
                     fn_mag: fnm,
                     ft: ft.to3(),
                     sliding: fl & 2 != 0,
+                    elongated: 0,
+                    second: false,
                 });
             }
         }
-        out.sort_by_key(|c| (c.i, c.j));
+        out.sort_by_key(|c| (c.i, c.j, c.second));
         let nw = self.walls.len();
         for k in self.by_id() {
             for wi in 0..nw {
                 let s = &self.wall_slots[k * nw + wi];
+                if self.shaped() && self.half[k] > 0.0 {
+                    let s2 = &self.wall_slots2[k * nw + wi];
+                    out.extend(self.end_contact_states(k, wi, [s, s2]));
+                    continue;
+                }
                 if s.flags & 1 == 0 {
                     continue;
                 }
@@ -266,7 +319,61 @@ impl<D: Dim> World<D> {
             fn_mag: fnm,
             ft: ft.to3(),
             sliding,
+            elongated: 0,
+            second: false,
         }
+    }
+
+    /// The contact points of storage indices i and j (a shaped world's
+    /// pair), as the pair pass found them.
+    pub(super) fn pair_points(&self, i: usize, j: usize) -> ContactPoints<D::V> {
+        let body = |k: usize| Body {
+            center: self.x[k],
+            axis: D::body_axis(self.orient[k]),
+            half: self.half[k],
+            cap: self.cap[k],
+        };
+        segment_contacts::<D>(&body(i), &body(j), self.id[i] < self.id[j])
+    }
+
+    /// The touching end contacts of elongated particle `k` with analytic
+    /// wall `wi` (the − end's slot first).
+    fn end_contact_states(
+        &self,
+        k: usize,
+        wi: usize,
+        slots: [&super::WallSlot<D>; 2],
+    ) -> Vec<ContactState> {
+        let axis = D::body_axis(self.orient[k]);
+        let (cap, half) = (self.cap[k], self.half[k]);
+        let mut out = vec![];
+        let mut second = false;
+        for (slot, s) in slots.into_iter().zip([-half, half]) {
+            if slot.flags & 1 == 0 {
+                continue;
+            }
+            let Some(pr) = self.walls[wi].probe(self.x[k] + axis * s, cap) else {
+                continue;
+            };
+            let lever = axis * s - pr.normal * (cap - 0.5 * pr.delta);
+            let fnm = slot.force.dot(pr.normal);
+            out.push(ContactState {
+                i: self.id[k],
+                j: None,
+                wall: Some(wi as u32),
+                point: (self.x[k] + lever).to3(),
+                normal: pr.normal.to3(),
+                branch: (lever * 2.0).to3(),
+                overlap: pr.delta,
+                fn_mag: fnm,
+                ft: (slot.force - pr.normal * fnm).to3(),
+                sliding: slot.flags & 2 != 0,
+                elongated: 1,
+                second,
+            });
+            second = true;
+        }
+        out
     }
 
     /// Translational + rotational kinetic energy (fixed-order sum).
@@ -300,13 +407,27 @@ impl<D: Dim> World<D> {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&s| s as usize)
             {
                 let j = self.nl.j[k] as usize;
+                let p = self
+                    .table
+                    .get(self.species[i] as usize, self.species[j] as usize);
+                if self.shaped() && (self.half[i] > 0.0 || self.half[j] > 0.0) {
+                    let rs = self.cap[i] * self.cap[j] / (self.cap[i] + self.cap[j]);
+                    let cps = self.pair_points(i, j);
+                    for (c, h) in cps.points.iter().zip([self.hist[k], self.hist2[k]]) {
+                        if let Some(c) = c {
+                            e += if hertz {
+                                0.4 * p.kn * (rs * c.delta).sqrt() * c.delta * c.delta
+                            } else {
+                                0.5 * p.kn * c.delta * c.delta + 0.5 * p.kt * h.norm2()
+                            };
+                        }
+                    }
+                    continue;
+                }
                 let delta = self.r[i] + self.r[j] - self.image(self.x[i] - self.x[j]).norm();
                 if delta <= 0.0 {
                     continue;
                 }
-                let p = self
-                    .table
-                    .get(self.species[i] as usize, self.species[j] as usize);
                 if hertz {
                     let rs = self.r[i] * self.r[j] / (self.r[i] + self.r[j]);
                     e += 0.4 * p.kn * (rs * delta).sqrt() * delta * delta;
@@ -319,6 +440,27 @@ impl<D: Dim> World<D> {
         for k in 0..self.len() {
             for wi in 0..nw {
                 if self.walls[wi].multi_contact() {
+                    continue;
+                }
+                if self.shaped() && self.half[k] > 0.0 {
+                    let p = self
+                        .table
+                        .get(self.species[k] as usize, self.wall_species[wi] as usize);
+                    let axis = D::body_axis(self.orient[k]);
+                    let (cap, half) = (self.cap[k], self.half[k]);
+                    let slots = [
+                        &self.wall_slots[k * nw + wi],
+                        &self.wall_slots2[k * nw + wi],
+                    ];
+                    for (slot, s) in slots.into_iter().zip([-half, half]) {
+                        if let Some(pr) = self.walls[wi].probe(self.x[k] + axis * s, cap) {
+                            e += if hertz {
+                                0.4 * p.kn * (cap * pr.delta).sqrt() * pr.delta * pr.delta
+                            } else {
+                                0.5 * p.kn * pr.delta * pr.delta + 0.5 * p.kt * slot.hist.norm2()
+                            };
+                        }
+                    }
                     continue;
                 }
                 if let Some(pr) = self.walls[wi].probe(self.x[k], self.r[k]) {
@@ -348,6 +490,15 @@ impl<D: Dim> World<D> {
         e
     }
 
+    /// Force and torque on every particle at the last evaluation, in id
+    /// order (contacts only: gravity is not in them).
+    pub fn loads(&self) -> Vec<([f64; 3], [f64; 3])> {
+        self.by_id()
+            .into_iter()
+            .map(|k| (self.f[k].to3(), self.t[k].to3()))
+            .collect()
+    }
+
     /// Total linear momentum.
     pub fn momentum(&self) -> D::V {
         fixed_sum(self.len(), D::V::zero(), |k| {
@@ -363,10 +514,12 @@ impl<D: Dim> World<D> {
         })
     }
 
-    /// Bytes of the state (id, x, v, ω per particle, in id order; little endian):
-    /// what `state_hash` hashes.
+    /// Bytes of the state (id, x, v, ω per particle, and the orientation
+    /// where the dimension has one, in id order; little endian): what
+    /// `state_hash` hashes.
     pub fn state_bytes(&self) -> Vec<u8> {
-        let mut b = Vec::with_capacity(self.len() * 80);
+        let mut b = Vec::with_capacity(self.len() * 88);
+        let oriented = std::mem::size_of::<D::Orient>() > 0;
         for k in self.by_id() {
             b.extend_from_slice(&self.id[k].to_le_bytes());
             for c in self.x[k]
@@ -376,6 +529,9 @@ impl<D: Dim> World<D> {
                 .chain(self.spin(k).to3())
             {
                 b.extend_from_slice(&c.to_le_bytes());
+            }
+            if oriented {
+                b.extend_from_slice(&D::orient_angle(self.orient[k]).to_le_bytes());
             }
         }
         b

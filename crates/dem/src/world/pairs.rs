@@ -12,6 +12,7 @@ use super::{PairEnergy, World};
 use crate::contact::{ContactInput, contact_force};
 use crate::math::{Dim, Vector};
 use crate::neighbor::VerletList;
+use crate::shape::{Body, segment_contacts};
 use rayon::prelude::*;
 
 /// Smallest block of the parallel pair pass.
@@ -25,17 +26,22 @@ pub(crate) struct PairForce<D: Dim> {
     pub tq_i: D::A,
     pub tq_j: D::A,
     pub touching: bool,
+    /// Shaped worlds: the forces on i of the first and second contact
+    /// point (for the recorded contacts).
+    pub first: D::V,
+    pub second: D::V,
 }
 
 /// A touching pair's kernel result.
 pub(crate) struct Hit<D: Dim> {
     /// Force on i.
     pub force: D::V,
-    /// n × F_t.
-    pub nxft: D::A,
-    /// Lever arms.
-    pub ai: f64,
-    pub aj: f64,
+    /// Torques on i and j.
+    pub tq_i: D::A,
+    pub tq_j: D::A,
+    /// Shaped pairs: the forces on i of the first and second point.
+    pub first: D::V,
+    pub second: D::V,
     /// Its share of a periodic world's ledger (unused, and optimised away,
     /// in open worlds).
     pub energy: PairEnergy<D>,
@@ -139,11 +145,13 @@ impl<D: Dim> World<D> {
     /// `None` when apart. `PERIODIC`: the separation is the minimum image and
     /// the relative velocity includes the cell's affine part G·ℓ.
     #[inline(always)]
-    fn pair_kernel<const HERTZ: bool, const PERIODIC: bool>(
+    #[allow(clippy::too_many_arguments)]
+    fn pair_kernel<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &self,
         i: usize,
         j: usize,
         hist: &mut D::V,
+        hist2: &mut D::V,
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
         opened: &mut f64,
@@ -151,6 +159,9 @@ impl<D: Dim> World<D> {
         // SAFETY: i and j come from the Verlet list, which only holds indices
         // below len(); every per-particle array has len() entries.
         debug_assert!(i < self.len() && j < self.len());
+        if SHAPED && (self.half[i] > 0.0 || self.half[j] > 0.0) {
+            return self.shaped_kernel::<HERTZ>(i, j, hist, hist2, flags, bad);
+        }
         let (xi, xj, ri, rj) = unsafe {
             (
                 *self.x.get_unchecked(i),
@@ -221,11 +232,13 @@ impl<D: Dim> World<D> {
         };
         let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, hist);
         *flags = 1 | ((out.sliding as u8) << 1);
+        let nxft = D::cross_vv(nrm, out.ft);
         Some(Hit {
             force: out.force,
-            nxft: D::cross_vv(nrm, out.ft),
-            ai,
-            aj,
+            tq_i: nxft * (-ai),
+            tq_j: nxft * (-aj),
+            first: out.force,
+            second: D::V::zero(),
             energy: PairEnergy {
                 friction: out.friction,
                 damping: out.damping,
@@ -238,21 +251,101 @@ impl<D: Dim> World<D> {
         })
     }
 
+    /// The kernel of a pair where one particle at least is elongated
+    /// ([`crate::shape`]): up to two contact points, each with its own
+    /// spring (`hist` the first, `hist2` the second) and the force law at
+    /// its point; normal forces off the centre line make torques. Open
+    /// worlds only (a shaped particle in a periodic cell is refused).
+    #[inline(never)]
+    fn shaped_kernel<const HERTZ: bool>(
+        &self,
+        i: usize,
+        j: usize,
+        hist: &mut D::V,
+        hist2: &mut D::V,
+        flags: &mut u8,
+        bad: &mut Option<(usize, f64)>,
+    ) -> Option<Hit<D>> {
+        let body = |k: usize| Body {
+            center: self.x[k],
+            axis: D::body_axis(self.orient[k]),
+            half: self.half[k],
+            cap: self.cap[k],
+        };
+        let (bi, bj) = (body(i), body(j));
+        let points = segment_contacts::<D>(&bi, &bj, self.id[i] < self.id[j]);
+        let (vi, vj, wi, wj) = (self.v[i], self.v[j], self.w[i], self.w[j]);
+        let mstar = 1.0 / (self.inv_m[i] + self.inv_m[j]);
+        let rstar = bi.cap * bj.cap / (bi.cap + bj.cap);
+        let p = self
+            .table
+            .get(self.species[i] as usize, self.species[j] as usize);
+        let rmin = bi.cap.min(bj.cap);
+        let mut hit: Option<Hit<D>> = None;
+        let mut fl = 0u8;
+        let mut split = [D::V::zero(); 2];
+        for (q, (cp, h)) in points.points.iter().zip([hist, hist2]).enumerate() {
+            let Some(c) = cp else {
+                *h = D::V::zero();
+                continue;
+            };
+            if c.delta > self.cfg.max_overlap_fraction * rmin && bad.is_none() {
+                *bad = Some((i, c.delta / rmin));
+            }
+            let (li, lj) = (c.point - bi.center, c.point - bj.center);
+            let vc = (vi + D::cross_av(wi, li)) - (vj + D::cross_av(wj, lj));
+            let input = ContactInput::<D> {
+                n: c.normal,
+                delta: c.delta,
+                vc,
+                mstar,
+                rstar: if HERTZ { rstar } else { 0.0 },
+            };
+            let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, h);
+            fl |= (1 | ((out.sliding as u8) << 1)) << (2 * q);
+            split[q] = out.force;
+            let (ti, tj) = (D::cross_vv(li, out.force), D::cross_vv(lj, -out.force));
+            hit = Some(match hit {
+                None => Hit {
+                    force: out.force,
+                    tq_i: ti,
+                    tq_j: tj,
+                    first: D::V::zero(),
+                    second: D::V::zero(),
+                    energy: PairEnergy::default(),
+                },
+                Some(a) => Hit {
+                    force: a.force + out.force,
+                    tq_i: a.tq_i + ti,
+                    tq_j: a.tq_j + tj,
+                    ..a
+                },
+            });
+        }
+        *flags = fl;
+        hit.map(|h| Hit {
+            first: split[0],
+            second: split[1],
+            ..h
+        })
+    }
+
     /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose force
     /// and torque slices are `fb`, `tb`: local pairs are evaluated and
     /// accumulated on both sides; block-crossing ones (partner ≥ `i1`) are read
     /// back from `remote` (this block's pass-A results, in pair order).
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
-    fn rows_local<const HERTZ: bool, const PERIODIC: bool>(
+    fn rows_local<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &self,
         i0: usize,
         i1: usize,
         kbase: usize,
         hist: &mut [D::V],
+        hist2: &mut [D::V],
         flags: &mut [u8],
         remote: &[PairForce<D>],
-        rec: Option<&mut [D::V]>,
+        rec: Option<(&mut [D::V], &mut [D::V])>,
         energy: &mut [PairEnergy<D>],
         fb: &mut [D::V],
         tb: &mut [D::A],
@@ -267,7 +360,9 @@ impl<D: Dim> World<D> {
                 && i1 - i0 <= fb.len()
                 && i1 - i0 <= tb.len()
                 && i1 - i0 <= tch.len()
+                && (!SHAPED || k_end - kbase <= hist2.len())
         );
+        let mut spare = D::V::zero();
         let mut rcur = 0usize;
         let mut rec = rec;
         for i in i0..i1 {
@@ -292,10 +387,16 @@ impl<D: Dim> World<D> {
                         continue;
                     }
                     let mut opened = 0.0;
-                    let touch = self.pair_kernel::<HERTZ, PERIODIC>(
+                    let h2 = if SHAPED {
+                        hist2.get_unchecked_mut(o)
+                    } else {
+                        &mut spare
+                    };
+                    let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
                         i,
                         j,
                         hist.get_unchecked_mut(o),
+                        h2,
                         flags.get_unchecked_mut(o),
                         bad,
                         &mut opened,
@@ -305,22 +406,28 @@ impl<D: Dim> World<D> {
                     }
                     if let Some(Hit {
                         force,
-                        nxft: c,
-                        ai,
-                        aj,
+                        tq_i,
+                        tq_j,
+                        first,
+                        second,
                         energy: e,
                     }) = touch
                     {
-                        if let Some(r) = rec.as_deref_mut() {
-                            r[o] = force;
+                        if let Some((r, r2)) = rec.as_mut() {
+                            if SHAPED {
+                                r[o] = first;
+                                r2[o] = second;
+                            } else {
+                                r[o] = force;
+                            }
                         }
                         if PERIODIC {
                             energy[o] = e;
                         }
                         fo += force;
-                        to += c * (-ai);
+                        to += tq_i;
                         *fb.get_unchecked_mut(j - i0) -= force;
-                        *tb.get_unchecked_mut(j - i0) += c * (-aj);
+                        *tb.get_unchecked_mut(j - i0) += tq_j;
                         *tch.get_unchecked_mut(j - i0) = 1;
                         hit = true;
                     }
@@ -349,7 +456,7 @@ impl<D: Dim> World<D> {
     ///
     /// Every pass mutates only its own block's slices, so no locks, atomics or
     /// shared mutable state are needed. One thread means one block.
-    pub(super) fn pair_forces<const HERTZ: bool, const PERIODIC: bool>(
+    pub(super) fn pair_forces<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &mut self,
     ) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
         let n = self.len();
@@ -364,10 +471,15 @@ impl<D: Dim> World<D> {
         let record = self.record;
         let mut hist = std::mem::take(&mut self.hist);
         let mut flags = std::mem::take(&mut self.pflags);
+        let mut hist2 = std::mem::take(&mut self.hist2);
         let mut remote_force = std::mem::take(&mut self.remote_force);
         let mut rec_force = std::mem::take(&mut self.rec_force);
         if record && rec_force.len() != hist.len() {
             rec_force = vec![D::V::zero(); hist.len()];
+        }
+        let mut rec_force2 = std::mem::take(&mut self.rec_force2);
+        if SHAPED && record && rec_force2.len() != hist.len() {
+            rec_force2 = vec![D::V::zero(); hist.len()];
         }
         let mut f = std::mem::take(&mut self.f);
         let mut t = std::mem::take(&mut self.t);
@@ -377,13 +489,16 @@ impl<D: Dim> World<D> {
             energy.fill(PairEnergy::default());
         }
         let mut wall_slots = std::mem::take(&mut self.wall_slots);
+        let mut wall_slots2 = std::mem::take(&mut self.wall_slots2);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let mut feat = std::mem::take(&mut self.feat);
         let this = &*self;
         let plan = &this.plan;
         let kb = &plan.kb;
-        // open worlds keep no ledger: an empty slice per block
+        // open worlds keep no ledger, round ones no second springs: an
+        // empty slice per block
         let energy_bounds: &[usize] = if PERIODIC { kb } else { &plan.no_ledger };
+        let shaped_bounds: &[usize] = if SHAPED { kb } else { &plan.no_ledger };
         fn split_blocks<'a, T>(mut rest: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
             let mut out = Vec::with_capacity(bounds.len());
             for w in bounds.windows(2) {
@@ -402,9 +517,11 @@ impl<D: Dim> World<D> {
                 .zip(split_blocks(&mut flags, kb))
                 .zip(split_blocks(&mut remote_force, &plan.remote_start))
                 .zip(split_blocks(&mut energy, energy_bounds))
+                .zip(split_blocks(&mut hist2, shaped_bounds))
                 .enumerate()
-                .map(|(b, (((hb, flb), rf), eb))| {
+                .map(|(b, ((((hb, flb), rf), eb), h2b))| {
                     let mut bad = None;
+                    let mut spare = D::V::zero();
                     for (slot, &(i, k)) in rf
                         .iter_mut()
                         .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
@@ -412,10 +529,12 @@ impl<D: Dim> World<D> {
                         let o = k as usize - kb[b];
                         let j = this.nl.j[k as usize] as usize;
                         let mut opened = 0.0;
-                        let hit = this.pair_kernel::<HERTZ, PERIODIC>(
+                        let h2 = if SHAPED { &mut h2b[o] } else { &mut spare };
+                        let hit = this.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
                             i as usize,
                             j,
                             &mut hb[o],
+                            h2,
                             &mut flb[o],
                             &mut bad,
                             &mut opened,
@@ -430,9 +549,11 @@ impl<D: Dim> World<D> {
                                 }
                                 PairForce {
                                     force: h.force,
-                                    tq_i: h.nxft * (-h.ai),
-                                    tq_j: h.nxft * (-h.aj),
+                                    tq_i: h.tq_i,
+                                    tq_j: h.tq_j,
                                     touching: true,
+                                    first: h.first,
+                                    second: h.second,
                                 }
                             }
                             None => PairForce::default(),
@@ -448,15 +569,21 @@ impl<D: Dim> World<D> {
         let nw = this.walls.len();
         let pb = &plan.pb;
         let wb: Vec<usize> = pb.iter().map(|&i| i * nw).collect();
+        let wb2: Vec<usize> = if SHAPED {
+            wb.clone()
+        } else {
+            vec![0; wb.len()]
+        };
         // per-particle feature contacts (multi-contact walls), else empty slices
         let multi = !feat.is_empty();
         let fbounds: Vec<usize> = (0..kb.len())
             .map(|b| if multi { pb[b] } else { 0 })
             .collect();
         let rf_r = &remote_force;
-        let recs: Vec<Option<&mut [D::V]>> = if record {
+        let recs: Vec<Option<(&mut [D::V], &mut [D::V])>> = if record {
             split_blocks(&mut rec_force, kb)
                 .into_iter()
+                .zip(split_blocks(&mut rec_force2, shaped_bounds))
                 .map(Some)
                 .collect()
         } else {
@@ -467,6 +594,7 @@ impl<D: Dim> World<D> {
             .zip(split_blocks(&mut flags, kb))
             .zip(recs)
             .zip(split_blocks(&mut energy, energy_bounds))
+            .zip(split_blocks(&mut hist2, shaped_bounds))
             .zip(
                 split_blocks(&mut f, pb)
                     .into_par_iter()
@@ -476,12 +604,16 @@ impl<D: Dim> World<D> {
             .zip(
                 split_blocks(&mut wall_slots, &wb)
                     .into_par_iter()
+                    .zip(split_blocks(&mut wall_slots2, &wb2))
                     .zip(split_blocks(&mut wall_touch, &wb))
                     .zip(split_blocks(&mut feat, &fbounds)),
             )
             .enumerate()
             .map(
-                |(b, (((((hb, flb), rec), eb), ((fb, tb), tch)), ((wsb, wtb), fcb)))| {
+                |(
+                    b,
+                    ((((((hb, flb), rec), eb), h2b), ((fb, tb), tch)), (((wsb, ws2b), wtb), fcb)),
+                )| {
                     let mut bad = None;
                     let mut badw = None;
                     let (i0, i1) = (pb[b], pb[b + 1]);
@@ -498,11 +630,11 @@ impl<D: Dim> World<D> {
                         }
                     }
                     let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
-                    this.rows_local::<HERTZ, PERIODIC>(
-                        i0, i1, kb[b], hb, flb, rem, rec, eb, fb, tb, tch, &mut bad,
+                    this.rows_local::<HERTZ, PERIODIC, SHAPED>(
+                        i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, &mut bad,
                     );
                     if nw > 0 {
-                        this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, wtb, &mut badw);
+                        this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, ws2b, wtb, &mut badw);
                     }
                     if multi {
                         this.features_range::<HERTZ>(i0, fb, tb, tch, fcb, &mut badw);
@@ -514,7 +646,12 @@ impl<D: Dim> World<D> {
         if record {
             // block-crossing pairs: their forces are in remote_force
             for (r, &(_, k)) in plan.remote.iter().enumerate() {
-                rec_force[k as usize] = remote_force[r].force;
+                if SHAPED {
+                    rec_force[k as usize] = remote_force[r].first;
+                    rec_force2[k as usize] = remote_force[r].second;
+                } else {
+                    rec_force[k as usize] = remote_force[r].force;
+                }
             }
         }
         self.hist = hist;
@@ -522,11 +659,14 @@ impl<D: Dim> World<D> {
         self.pair_energy = energy;
         self.remote_force = remote_force;
         self.rec_force = rec_force;
+        self.rec_force2 = rec_force2;
+        self.hist2 = hist2;
         self.rec_valid = record;
         self.f = f;
         self.t = t;
         self.touched = touched;
         self.wall_slots = wall_slots;
+        self.wall_slots2 = wall_slots2;
         self.wall_touch = wall_touch;
         self.feat = feat;
         (bad_a.or(bad_b), bad_w)

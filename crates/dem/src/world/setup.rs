@@ -2,8 +2,10 @@
 
 use super::{BlockPlan, ParticleInit, WallSlot, World, WorldConfig};
 use crate::contact::{Material, PairTable};
+use crate::error::DemError;
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CHUNK, VerletList};
+use crate::shape::Shape;
 use crate::wall::Wall;
 use rayon::prelude::*;
 
@@ -23,18 +25,24 @@ impl<D: Dim> World<D> {
             inv_i: vec![],
             species: vec![],
             tag: vec![],
+            orient: vec![],
+            half: vec![],
+            cap: vec![],
             touched: vec![],
             x_ref: vec![],
             hist: vec![],
+            hist2: vec![],
             pflags: vec![],
             remote_force: vec![],
             rec_force: vec![],
+            rec_force2: vec![],
             record: true,
             rec_valid: false,
             kick_pending: false,
             plan: BlockPlan::default(),
             wall_slots: vec![],
             wall_touch: vec![],
+            wall_slots2: vec![],
             wall_cand: vec![],
             feat: vec![],
             feat_cand: vec![],
@@ -156,11 +164,99 @@ impl<D: Dim> World<D> {
         &self.r
     }
 
+    /// Add a round particle (a sphere, or a disk in 2D) at orientation 0.
     pub fn add_particle(&mut self, p: ParticleInit<D>) {
-        self.flush_kick();
         let mat = self.materials[p.species as usize];
         let m = self.cfg.mass_model.mass(mat.density, p.radius);
         let inertia = self.cfg.mass_model.inertia(m, p.radius);
+        self.push_particle(p, D::Orient::default(), m, inertia);
+        if self.shaped() {
+            self.half.push(0.0);
+            self.cap.push(p.radius);
+        }
+    }
+
+    /// Add a particle of any shape at orientation `orient`. A rounded-cap
+    /// rectangle ([`Shape::Rcr`]) needs 2D and the disk mass model (its
+    /// mass and inertia are the areal ones of spec C.1 times the
+    /// thickness); its `radius` is then ignored, the bounding radius
+    /// L/2 + R′ taking its place in the neighbour search.
+    pub fn add_shaped_particle(
+        &mut self,
+        p: ParticleInit<D>,
+        shape: Shape,
+        orient: D::Orient,
+    ) -> Result<(), DemError> {
+        let Shape::Rcr { length, cap_radius } = shape else {
+            self.add_particle(p);
+            let last = self.len() - 1;
+            self.orient[last] = orient;
+            return Ok(());
+        };
+        if let Some(why) = shape.problem() {
+            return Err(DemError::Setup(format!("particle {}: {why}", p.id)));
+        }
+        if D::orient_from_angle(0.0).is_none() {
+            return Err(DemError::Setup(format!(
+                "particle {}: rounded-cap rectangles exist in 2D only",
+                p.id
+            )));
+        }
+        let crate::world::MassModel::Disk { thickness } = self.cfg.mass_model else {
+            return Err(DemError::Setup(format!(
+                "particle {}: a rounded-cap rectangle needs the disk mass model",
+                p.id
+            )));
+        };
+        if self.cell.is_some() {
+            return Err(DemError::Setup(format!(
+                "particle {}: rounded-cap rectangles in a periodic cell are not supported",
+                p.id
+            )));
+        }
+        if !self.shaped() {
+            // the first shaped particle: every earlier one is round
+            self.half = vec![0.0; self.len()];
+            self.cap = self.r.clone();
+            self.need_rebuild = true;
+            self.resize_wall_slots();
+        }
+        let rho = self.materials[p.species as usize].density * thickness;
+        let m = rho * Shape::rcr_area(length, cap_radius);
+        let inertia = rho * Shape::rcr_polar_moment(length, cap_radius);
+        let p = ParticleInit {
+            radius: shape.bounding_radius(p.radius),
+            ..p
+        };
+        self.push_particle(p, orient, m, inertia);
+        self.half.push(shape.half_length());
+        self.cap.push(cap_radius);
+        self.resize_wall_slots();
+        Ok(())
+    }
+
+    /// Whether some particle has an elongated shape (then `half`, `cap`,
+    /// `hist2` and `wall_slots2` are kept).
+    #[inline]
+    pub(crate) fn shaped(&self) -> bool {
+        !self.half.is_empty()
+    }
+
+    /// Shape of storage index `k`.
+    pub fn shape_at(&self, k: usize) -> Shape {
+        if self.shaped() && self.half[k] > 0.0 {
+            Shape::Rcr {
+                length: 2.0 * self.half[k],
+                cap_radius: self.cap[k],
+            }
+        } else {
+            Shape::Round
+        }
+    }
+
+    fn push_particle(&mut self, p: ParticleInit<D>, orient: D::Orient, m: f64, inertia: f64) {
+        self.flush_kick();
+        self.orient.push(orient);
         self.id.push(p.id);
         self.x.push(p.position);
         self.v.push(p.velocity);
@@ -185,6 +281,7 @@ impl<D: Dim> World<D> {
         self.wall_species.push(species);
         self.wall_moved.push(0.0);
         self.wall_slots = vec![WallSlot::default(); self.len() * self.walls.len()];
+        self.wall_slots2 = vec![];
         self.wall_touch = vec![0; self.len() * self.walls.len()];
         self.resize_wall_slots();
         if self.walls.last().is_some_and(|w| w.multi_contact()) {
@@ -196,6 +293,10 @@ impl<D: Dim> World<D> {
     fn resize_wall_slots(&mut self) {
         self.wall_slots
             .resize(self.len() * self.walls.len(), WallSlot::default());
+        if self.shaped() {
+            self.wall_slots2
+                .resize(self.len() * self.walls.len(), WallSlot::default());
+        }
         self.wall_touch.resize(self.len() * self.walls.len(), 0);
         if self.has_multi_contact_walls() {
             self.feat.resize(self.len(), vec![]);

@@ -90,6 +90,24 @@ impl<D: Dim> World<D> {
         if let Some(c) = &self.cell {
             save_cell(&mut e, c);
         }
+        // orientations (2D), then the shapes and second contact points of
+        // a shaped world
+        if std::mem::size_of::<D::Orient>() > 0 {
+            let angles: Vec<f64> = self.orient.iter().map(|&o| D::orient_angle(o)).collect();
+            e.f64s(&angles);
+        }
+        e.bool(self.shaped());
+        if self.shaped() {
+            e.f64s(&self.half);
+            e.f64s(&self.cap);
+            e.vectors(&self.hist2);
+            e.u64(self.wall_slots2.len() as u64);
+            for s in &self.wall_slots2 {
+                e.vector(s.hist);
+                e.vector(s.force);
+                e.u8(s.flags);
+            }
+        }
         e.bytes
     }
 
@@ -297,8 +315,41 @@ impl<D: Dim> World<D> {
             } else {
                 None
             };
+            let orient: Vec<D::Orient> = if std::mem::size_of::<D::Orient>() > 0 {
+                let a = d.f64s("orientations")?;
+                if a.len() != n {
+                    return Err(mismatch(format!(
+                        "{} orientations for {n} particles",
+                        a.len()
+                    )));
+                }
+                a.into_iter()
+                    .map(|a| D::orient_from_angle(a).unwrap_or_default())
+                    .collect()
+            } else {
+                vec![D::Orient::default(); n]
+            };
+            let mut shapes = (vec![], vec![], vec![], vec![]);
+            if d.bool("the shapes")? {
+                let half = d.f64s("shapes")?;
+                let cap = d.f64s("shapes")?;
+                let hist2 = d.vectors("second contact points")?;
+                let ns2 = d.u64("second wall slots")? as usize;
+                if half.len() != n || cap.len() != n || hist2.len() != pairs || ns2 != n * nw {
+                    return Err(mismatch("the shapes are inconsistent".into()));
+                }
+                let mut slots2 = Vec::with_capacity(ns2);
+                for _ in 0..ns2 {
+                    slots2.push(WallSlot {
+                        hist: d.vector("second wall slots")?,
+                        force: d.vector("second wall slots")?,
+                        flags: d.u8("second wall slots")?,
+                    });
+                }
+                shapes = (half, cap, hist2, slots2);
+            }
             d.finish("the world")?;
-            Ok(cell)
+            Ok((cell, orient, shapes))
         });
         if restored.is_err() {
             let mut back = Decoder::new(&before.bytes);
@@ -308,7 +359,13 @@ impl<D: Dim> World<D> {
             }
         }
         self.walls = walls;
-        let cell = restored?;
+        let (cell, orient, (half, cap, hist2, wall_slots2)) = restored?;
+        self.orient = orient;
+        self.half = half;
+        self.cap = cap;
+        self.hist2 = hist2;
+        self.wall_slots2 = wall_slots2;
+        self.rec_force2 = vec![];
         self.cfg.dt = dt;
         self.cfg.gravity = gravity;
         self.skin = skin;

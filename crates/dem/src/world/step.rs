@@ -112,6 +112,18 @@ impl<D: Dim> World<D> {
                 (worst, bad)
             })
             .reduce(|| (0.0, None), |a, b| (a.0.max(b.0), a.1.or(b.1)));
+        if std::mem::size_of::<D::Orient>() > 0 {
+            // the orientation turns with the half-kicked ω, as x moves with v
+            let w = &self.w;
+            self.orient
+                .par_chunks_mut(CHUNK)
+                .zip(w.par_chunks(CHUNK))
+                .for_each(|(oc, wc)| {
+                    for (o, &wk) in oc.iter_mut().zip(wc) {
+                        *o = D::turn(*o, wk, dt);
+                    }
+                });
+        }
         self.time += dt;
         self.step += 1;
         if let Some(k) = bad {
@@ -144,19 +156,27 @@ impl<D: Dim> World<D> {
     /// next step's cell deformation.
     pub(super) fn compute_forces(&mut self, stepped: bool) -> Result<(), DemError> {
         let periodic = self.cell.is_some();
-        match (self.cfg.contact.law, periodic) {
-            (LawKind::Linear, false) => self.compute_forces_law::<false, false>()?,
-            (LawKind::HertzMindlin, false) => self.compute_forces_law::<true, false>()?,
-            (LawKind::Linear, true) => self.compute_forces_law::<false, true>()?,
-            (LawKind::HertzMindlin, true) => self.compute_forces_law::<true, true>()?,
+        // (shaped particles are refused in a periodic cell)
+        match (self.cfg.contact.law, periodic, self.shaped()) {
+            (LawKind::Linear, false, false) => self.compute_forces_law::<false, false, false>()?,
+            (LawKind::HertzMindlin, false, false) => {
+                self.compute_forces_law::<true, false, false>()?
+            }
+            (LawKind::Linear, true, _) => self.compute_forces_law::<false, true, false>()?,
+            (LawKind::HertzMindlin, true, _) => self.compute_forces_law::<true, true, false>()?,
+            (LawKind::Linear, false, true) => self.compute_forces_law::<false, false, true>()?,
+            (LawKind::HertzMindlin, false, true) => {
+                self.compute_forces_law::<true, false, true>()?
+            }
         }
+        self.load_walls();
         self.settle_ledger(stepped)
     }
 
-    fn compute_forces_law<const HERTZ: bool, const PERIODIC: bool>(
+    fn compute_forces_law<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &mut self,
     ) -> Result<(), DemError> {
-        let (pair_bad, wall_bad) = self.pair_forces::<HERTZ, PERIODIC>();
+        let (pair_bad, wall_bad) = self.pair_forces::<HERTZ, PERIODIC, SHAPED>();
         if let Some((i, frac)) = pair_bad {
             return Err(self.blow_up(
                 i,

@@ -5,6 +5,7 @@ use super::World;
 use crate::contact::{ContactInput, ContactOutput, contact_force};
 use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
+use crate::wall::WallLoad;
 use rayon::prelude::*;
 
 /// One particle's contact with one feature of a multi-contact wall (mesh).
@@ -85,6 +86,9 @@ impl<D: Dim> World<D> {
                 {
                     self.wall_touch[s] = 0;
                     self.wall_slots[s] = WallSlot::default();
+                    if let Some(s2) = self.wall_slots2.get_mut(s) {
+                        *s2 = WallSlot::default();
+                    }
                 }
             }
         }
@@ -101,12 +105,14 @@ impl<D: Dim> World<D> {
         tb: &mut [D::A],
         tch: &mut [u8],
         wc: &mut [WallSlot<D>],
+        wc2: &mut [WallSlot<D>],
         tw: &mut [u8],
         bad: &mut Option<(usize, f64)>,
     ) {
         let nw = self.walls.len();
         let len = fb.len();
         let (x, r) = (&self.x, &self.r);
+        let shaped = self.shaped();
         for (wi, wall) in self.walls.iter().enumerate() {
             let cand = &self.wall_cand[wi];
             let lo = cand.partition_point(|&k| (k as usize) < p0);
@@ -114,6 +120,21 @@ impl<D: Dim> World<D> {
             for &k in &cand[lo..hi] {
                 let p = k as usize;
                 let o = p - p0;
+                if shaped && self.half[p] > 0.0 {
+                    let s = o * nw + wi;
+                    let touch = self.end_contacts::<HERTZ>(
+                        p,
+                        wi,
+                        [&mut wc[s], &mut wc2[s]],
+                        (&mut fb[o], &mut tb[o]),
+                        bad,
+                    );
+                    tw[s] = touch as u8;
+                    if touch {
+                        tch[o] = 1;
+                    }
+                    continue;
+                }
                 let Some(pr) = wall.probe(x[p], r[p]) else {
                     if tw[o * nw + wi] != 0 {
                         tw[o * nw + wi] = 0;
@@ -176,6 +197,61 @@ impl<D: Dim> World<D> {
         *f += out.force;
         *t += D::cross_vv(normal, out.ft) * (-a);
         out
+    }
+
+    /// The contacts of an elongated particle `p` with analytic wall `wi`:
+    /// those of its segment's two end disks (a convex wall touches a
+    /// rounded segment nowhere else first; a segment parallel to a plane
+    /// rests on both ends), the − end's in `slots[0]`, the + end's in
+    /// `slots[1]`, each with its spring. Whether either touches.
+    #[allow(clippy::too_many_arguments)]
+    fn end_contacts<const HERTZ: bool>(
+        &self,
+        p: usize,
+        wi: usize,
+        slots: [&mut WallSlot<D>; 2],
+        (f, t): (&mut D::V, &mut D::A),
+        bad: &mut Option<(usize, f64)>,
+    ) -> bool {
+        let axis = D::body_axis(self.orient[p]);
+        let (cap, half) = (self.cap[p], self.half[p]);
+        let wall = &self.walls[wi];
+        let par = self
+            .table
+            .get(self.species[p] as usize, self.wall_species[wi] as usize);
+        let mut any = false;
+        for (slot, s) in slots.into_iter().zip([-half, half]) {
+            let Some(pr) = wall.probe(self.x[p] + axis * s, cap) else {
+                *slot = WallSlot::default();
+                continue;
+            };
+            if pr.delta > self.cfg.max_overlap_fraction * cap && bad.is_none() {
+                *bad = Some((p, pr.delta / cap));
+            }
+            let lever = axis * s - pr.normal * (cap - 0.5 * pr.delta);
+            let xc = self.x[p] + lever;
+            let vc = self.v[p] + D::cross_av(self.w[p], lever) - wall.velocity_at(xc);
+            let input = ContactInput::<D> {
+                n: pr.normal,
+                delta: pr.delta,
+                vc,
+                mstar: 1.0 / self.inv_m[p],
+                rstar: cap,
+            };
+            let out = contact_force::<D, HERTZ>(
+                par,
+                &self.cfg.contact,
+                self.cfg.dt,
+                &input,
+                &mut slot.hist,
+            );
+            *f += out.force;
+            *t += D::cross_vv(lever, out.force);
+            slot.force = out.force;
+            slot.flags = 1 | ((out.sliding as u8) << 1);
+            any = true;
+        }
+        any
     }
 
     /// Contacts of the particles `p0..p0 + fb.len()` with the features of
@@ -293,6 +369,65 @@ impl<D: Dim> World<D> {
             // (the particle's own buffer is reused: no allocation per step)
             fc[o].clear();
             fc[o].extend_from_slice(&new);
+        }
+    }
+
+    /// The load of wall `wi`'s contacts at the last force evaluation: forces
+    /// summed over the particles in storage order (analytic slots, both
+    /// ends of elongated particles, then mesh features), so the sum is the
+    /// same for any thread count.
+    pub fn wall_load(&self, wi: usize) -> WallLoad<D> {
+        let nw = self.walls.len();
+        let mut load = WallLoad::<D>::default();
+        let ws = self.wall_species[wi] as usize;
+        let mut add = |force: D::V, species: u32| {
+            load.force += force;
+            load.contacts += 1;
+            load.stiffness += self.table.get(species as usize, ws).kn;
+        };
+        for k in 0..self.len() {
+            let s = k * nw + wi;
+            for slot in [self.wall_slots.get(s), self.wall_slots2.get(s)]
+                .into_iter()
+                .flatten()
+            {
+                if slot.flags & 1 != 0 {
+                    add(slot.force, self.species[k]);
+                }
+            }
+            for c in self.feat.get(k).into_iter().flatten() {
+                if c.wall as usize == wi {
+                    add(c.force, self.species[k]);
+                }
+            }
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for (k, x) in self.x.iter().enumerate() {
+            // an elongated particle's own extent, not its bounding circle
+            let axis = D::body_axis(self.orient[k]);
+            for a in 0..D::D {
+                let reach = if self.shaped() && self.half[k] > 0.0 {
+                    axis.get(a).abs() * self.half[k] + self.cap[k]
+                } else {
+                    self.r[k]
+                };
+                lo[a] = lo[a].min(x.get(a) - reach);
+                hi[a] = hi[a].max(x.get(a) + reach);
+            }
+        }
+        for a in 0..D::D {
+            load.extent[a] = (hi[a] - lo[a]).max(0.0);
+        }
+        load
+    }
+
+    /// Hand every servo wall its load ([`crate::Wall::wants_load`]).
+    pub(super) fn load_walls(&mut self) {
+        for wi in 0..self.walls.len() {
+            if self.walls[wi].wants_load() {
+                let load = self.wall_load(wi);
+                self.walls[wi].set_load(load);
+            }
         }
     }
 

@@ -1,0 +1,362 @@
+//! Rounded-cap rectangles (rcr) and controlled walls, against analytic
+//! results (issue #13): resting and tipping on a wall, the two-point
+//! side–side contact's force and torque, conservation in an elastic gas,
+//! bitwise determinism across threads and a checkpoint, and a static
+//! packing whose contact stress equals the servo walls' stress.
+
+use dem::Shape;
+use dem::contact::{ContactOptions, Material, PairParams, PairTable, TangentialDamping};
+use dem::math::{Dim, Dim2};
+use dem::wall::{ControlledPlane, Plane, WallControl};
+use dem::world::{MassModel, ParticleInit, World, WorldConfig};
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+
+const KN: f64 = 1e5;
+
+fn v2(x: f64, y: f64) -> Vector2<f64> {
+    Vector2::new(x, y)
+}
+
+fn material() -> Material {
+    Material {
+        density: 1000.0,
+        youngs_modulus: f64::INFINITY,
+        poisson_ratio: 0.0,
+    }
+}
+
+/// Species 0: particles, species 1: walls; `e` restitution, `mu` friction
+/// (particle–particle and particle–wall).
+fn world(dt: f64, g: f64, e: f64, mu: f64) -> World<Dim2> {
+    let mut table = PairTable::new(2);
+    let p = PairParams::linear(KN, 0.5 * KN, e, mu, TangentialDamping::EqualNormal);
+    for (a, b) in [(0, 0), (0, 1), (1, 1)] {
+        table.set(a, b, p);
+    }
+    let cfg = WorldConfig::<Dim2> {
+        dt,
+        gravity: v2(0.0, -g),
+        contact: ContactOptions::default(),
+        mass_model: MassModel::Disk { thickness: 1.0 },
+        ..Default::default()
+    };
+    World::new(cfg, table, vec![material(), material()])
+}
+
+fn init(id: u64, x: Vector2<f64>, v: Vector2<f64>, w: f64) -> ParticleInit<Dim2> {
+    ParticleInit {
+        id,
+        position: x,
+        velocity: v,
+        omega: w,
+        radius: 0.01,
+        species: 0,
+        tag: 0,
+    }
+}
+
+const RCR: Shape = Shape::Rcr {
+    length: 0.014,
+    cap_radius: 0.003,
+};
+
+fn rcr_mass() -> f64 {
+    1000.0 * Shape::rcr_area(0.014, 0.003)
+}
+
+#[test]
+fn an_rcr_on_a_flat_wall_rests_on_two_contacts_without_torque() {
+    let m = rcr_mass();
+    let dt = 0.02 * (m / KN).sqrt();
+    let mut w = world(dt, 9.81, 0.3, 0.5);
+    w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
+    // lying almost flat, just above the wall
+    w.add_shaped_particle(init(1, v2(0.0, 0.0035), v2(0.0, 0.0), 0.0), RCR, 0.01)
+        .unwrap();
+    for _ in 0..200_000 {
+        w.step().unwrap();
+    }
+    let p = w.particles()[0];
+    let c = w.contacts();
+    assert_eq!(c.len(), 2, "{c:?}");
+    assert!(c.iter().all(|c| c.wall == Some(0) && c.elongated == 1));
+    assert!(c[1].second && !c[0].second);
+    // each end carries half the weight, the torque vanishes
+    let weight = m * 9.81;
+    for k in &c {
+        assert!(
+            (k.fn_mag / (0.5 * weight) - 1.0).abs() < 1e-6,
+            "{}",
+            k.fn_mag
+        );
+    }
+    let (f, t) = w.loads()[0];
+    assert!((f[1] / weight - 1.0).abs() < 1e-9 && f[0].abs() < 1e-9 * weight);
+    assert!(t[2].abs() < 1e-9 * weight * 0.007, "torque {}", t[2]);
+    assert!(p.angle.abs() < 1e-6, "angle {}", p.angle);
+    // resting at the overlap of the two springs in series with the weight
+    let delta = 0.5 * weight / KN;
+    assert!((p.position[1] - (0.003 - delta)).abs() < 1e-9);
+}
+
+#[test]
+fn an_rcr_standing_on_its_cap_tips_over_towards_its_lean() {
+    let m = rcr_mass();
+    let dt = 0.02 * (m / KN).sqrt();
+    let mut w = world(dt, 9.81, 0.3, 0.8);
+    w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
+    // the axis 0.1 rad from vertical, leaning towards +x, on its lower cap
+    let theta = 0.5 * PI - 0.1;
+    let axis = Dim2::body_axis(theta);
+    let centre = v2(0.0, 0.003) + axis * 0.007;
+    w.add_shaped_particle(init(1, centre, v2(0.0, 0.0), 0.0), RCR, theta)
+        .unwrap();
+    let mut early = None;
+    for s in 0..400_000 {
+        w.step().unwrap();
+        if s == 2000 {
+            early = Some(w.particles()[0]);
+        }
+    }
+    let early = early.unwrap();
+    // it starts turning clockwise (the angle falls)
+    assert!(early.omega[2] < 0.0 && early.angle < theta);
+    let p = w.particles()[0];
+    // lying down along +x: angle ≈ 0 (mod π), the centre moved to +x
+    let a = p.angle.rem_euclid(PI);
+    assert!(a.min(PI - a) < 1e-3, "angle {}", p.angle);
+    assert!(p.position[0] > centre.x + 0.003, "x {}", p.position[0]);
+    assert!(p.position[1] < 0.0031);
+}
+
+#[test]
+fn side_side_contact_gives_the_analytic_forces_and_torques() {
+    let mut w = world(1e-6, 0.0, 1.0, 0.5);
+    let (h, cap, delta, s) = (0.007, 0.003, 1e-4, 0.004);
+    w.add_shaped_particle(init(1, v2(0.0, 0.0), v2(0.0, 0.0), 0.0), RCR, 0.0)
+        .unwrap();
+    w.add_shaped_particle(
+        init(2, v2(s, -(2.0 * cap - delta)), v2(0.0, 0.0), 0.0),
+        RCR,
+        0.0,
+    )
+    .unwrap();
+    w.prepare().unwrap();
+    let c = w.contacts();
+    assert_eq!(c.len(), 2, "{c:?}");
+    assert!(c.iter().all(|c| c.elongated == 2));
+    assert!(!c[0].second && c[1].second);
+    // the ends of the common interval [s − h, h] on i's side
+    assert!((c[0].point[0] - (s - h)).abs() < 1e-15);
+    assert!((c[1].point[0] - h).abs() < 1e-15);
+    for k in &c {
+        assert!((k.fn_mag - KN * delta).abs() < 1e-9 * KN * delta);
+        assert!((k.point[1] + (cap - 0.5 * delta)).abs() < 1e-15);
+    }
+    let l = w.loads();
+    let f = KN * delta;
+    assert!((l[0].0[1] - 2.0 * f).abs() < 1e-9 * f && l[0].0[0].abs() < 1e-12 * f);
+    assert!((l[1].0[1] + 2.0 * f).abs() < 1e-9 * f);
+    // torques about the centres: f (s − h) + f h = f s on both
+    assert!((l[0].1[2] - f * s).abs() < 1e-9 * f * s, "{}", l[0].1[2]);
+    assert!((l[1].1[2] - f * s).abs() < 1e-9 * f * s, "{}", l[1].1[2]);
+}
+
+/// 60 rcr and 60 disks on a lattice with random velocities and spins.
+fn gas(w: &mut World<Dim2>, seed: u64) {
+    let mut rng = dem::rng::Rng::new(seed);
+    let mut id = 0;
+    for a in 0..11 {
+        for b in 0..11 {
+            id += 1;
+            let x = v2(0.025 * a as f64, 0.025 * b as f64);
+            let v = v2(rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.4;
+            let spin = 40.0 * (rng.uniform() - 0.5);
+            if id % 2 == 0 {
+                w.add_shaped_particle(init(id, x, v, spin), RCR, PI * rng.uniform())
+                    .unwrap();
+            } else {
+                w.add_particle(ParticleInit {
+                    radius: 0.006,
+                    ..init(id, x, v, spin)
+                });
+            }
+        }
+    }
+}
+
+fn energy(w: &World<Dim2>) -> f64 {
+    w.kinetic_energy() + w.elastic_energy()
+}
+
+#[test]
+fn an_elastic_rcr_gas_conserves_energy_and_angular_momentum() {
+    let m = rcr_mass();
+    // frictionless and undamped: the energy is conserved
+    let mut w = world(0.01 * (m / KN).sqrt(), 0.0, 1.0, 0.0);
+    gas(&mut w, 7);
+    w.prepare().unwrap();
+    let (e0, l0) = (energy(&w), w.angular_momentum());
+    let mut contacts = 0;
+    for _ in 0..40_000 {
+        w.step().unwrap();
+        contacts += w.touching_pairs();
+    }
+    assert!(contacts > 1000, "the gas must collide ({contacts})");
+    let (e1, l1) = (energy(&w), w.angular_momentum());
+    assert!((e1 / e0 - 1.0).abs() < 1e-3, "energy {e0} → {e1}");
+    assert!(
+        (l1 - l0).abs() < 1e-9 * l0.abs().max(1e-12),
+        "L {l0} → {l1}"
+    );
+    // with friction (undamped springs) the angular momentum still holds:
+    // each contact's forces act at one point on both bodies
+    let mut w = world(0.01 * (m / KN).sqrt(), 0.0, 1.0, 0.5);
+    gas(&mut w, 8);
+    w.prepare().unwrap();
+    let l0 = w.angular_momentum();
+    for _ in 0..40_000 {
+        w.step().unwrap();
+    }
+    let l1 = w.angular_momentum();
+    assert!((l1 - l0).abs() < 1e-9 * l0.abs(), "L {l0} → {l1}");
+}
+
+#[test]
+fn shaped_runs_are_bitwise_identical_for_any_thread_count_and_across_a_checkpoint() {
+    let m = rcr_mass();
+    let run = |threads: usize, split: Option<u64>| -> Vec<u8> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mk = || {
+                let mut w = world(0.02 * (m / KN).sqrt(), 9.81, 0.5, 0.5);
+                w.add_wall(Box::new(Plane::new(v2(0.0, -0.01), v2(0.0, 1.0))), 1);
+                gas(&mut w, 3);
+                w
+            };
+            let mut w = mk();
+            let total = 6000;
+            let first = split.unwrap_or(total);
+            for _ in 0..first {
+                w.step().unwrap();
+            }
+            if split.is_some() {
+                let bytes = w.save_state();
+                let mut w2 = mk();
+                w2.restore_state(&bytes).unwrap();
+                w = w2;
+                for _ in first..total {
+                    w.step().unwrap();
+                }
+            }
+            w.state_bytes()
+        })
+    };
+    let one = run(1, None);
+    assert_eq!(one, run(2, None));
+    assert_eq!(one, run(4, None));
+    assert_eq!(one, run(2, Some(2500)));
+}
+
+#[test]
+fn a_static_mixed_packing_carries_the_servo_walls_stress() {
+    // disks and rcr in a box: left and bottom walls fixed, right and top
+    // walls at the stress σ₀, all walls frictionless; once static the contact stress (1/V) Σ f ⊗ ℓ
+    // equals the walls' within 1 %
+    let m = rcr_mass();
+    let sigma = 50.0; // N/m
+    let mut w = world(0.05 * (m / KN).sqrt(), 0.0, 0.1, 0.3);
+    // frictionless walls (spec C.2): with wall friction the walls' shear
+    // forces add their moments to the boundary stress
+    w.table.set(
+        0,
+        1,
+        PairParams::linear(KN, 0.5 * KN, 0.1, 0.0, TangentialDamping::EqualNormal),
+    );
+    let (lx, ly) = (0.2, 0.2);
+    let servo = WallControl::Stress {
+        stress: sigma,
+        response: 2e-3,
+        max_speed: 0.05,
+    };
+    w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(1.0, 0.0))), 1);
+    w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
+    w.add_wall(
+        Box::new(ControlledPlane::new(v2(lx, 0.0), v2(-1.0, 0.0), servo).unwrap()),
+        1,
+    );
+    w.add_wall(
+        Box::new(ControlledPlane::new(v2(0.0, ly), v2(0.0, -1.0), servo).unwrap()),
+        1,
+    );
+    let mut rng = dem::rng::Rng::new(11);
+    let mut id = 0;
+    for a in 0..10 {
+        for b in 0..10 {
+            id += 1;
+            let x = v2(0.01 + 0.02 * a as f64, 0.01 + 0.02 * b as f64);
+            if rng.uniform() < 0.5 {
+                w.add_shaped_particle(init(id, x, v2(0.0, 0.0), 0.0), RCR, PI * rng.uniform())
+                    .unwrap();
+            } else {
+                w.add_particle(ParticleInit {
+                    radius: 0.006 + 0.003 * rng.uniform(),
+                    ..init(id, x, v2(0.0, 0.0), 0.0)
+                });
+            }
+        }
+    }
+    for _ in 0..300_000 {
+        w.step().unwrap();
+    }
+    // static: E_kin below 10⁻⁶ N σ₀ d² (d = 2 cm; the servos keep a
+    // residual jitter of that size)
+    let still = 1e-6 * 100.0 * sigma * 0.02 * 0.02;
+    assert!(
+        w.kinetic_energy() < still,
+        "not static: {}",
+        w.kinetic_energy()
+    );
+    let (right, top) = (
+        w.walls()[2].plane().unwrap().0,
+        w.walls()[3].plane().unwrap().0,
+    );
+    let (bx, by) = (right.x, top.y);
+    let area = bx * by;
+    let (mut sxx, mut syy) = (0.0, 0.0);
+    for c in w.contacts().iter().filter(|c| c.j.is_some()) {
+        let f = [
+            c.normal[0] * c.fn_mag + c.ft[0],
+            c.normal[1] * c.fn_mag + c.ft[1],
+        ];
+        // force on i along the branch i → j: compression positive
+        sxx -= f[0] * c.branch[0] / area;
+        syy -= f[1] * c.branch[1] / area;
+    }
+    // plus the wall contacts: the wall's force at the contact point, its
+    // branch from the centre to the point (counted once)
+    for c in w.contacts().iter().filter(|c| c.j.is_none()) {
+        let f = [
+            c.normal[0] * c.fn_mag + c.ft[0],
+            c.normal[1] * c.fn_mag + c.ft[1],
+        ];
+        sxx -= f[0] * 0.5 * c.branch[0] / area;
+        syy -= f[1] * 0.5 * c.branch[1] / area;
+    }
+    let wall_x = -w.wall_load(2).force.x / by;
+    let wall_y = -w.wall_load(3).force.y / bx;
+    for (contact, wall) in [(sxx, wall_x), (syy, wall_y)] {
+        assert!(
+            (wall / sigma - 1.0).abs() < 0.01,
+            "wall {wall} vs σ₀ {sigma}"
+        );
+        assert!(
+            (contact / wall - 1.0).abs() < 0.01,
+            "contact {contact} vs wall {wall}"
+        );
+    }
+}
