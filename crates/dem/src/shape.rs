@@ -27,6 +27,10 @@ pub enum Shape {
 pub const SIDE_SIDE_DEGREES: f64 = 2.0;
 
 impl Shape {
+    /// The core segment's length (0 for round particles).
+    pub fn length(&self) -> f64 {
+        2.0 * self.half_length()
+    }
     /// Half the core segment's length (0 for round particles).
     pub fn half_length(&self) -> f64 {
         match *self {

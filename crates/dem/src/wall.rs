@@ -224,15 +224,32 @@ pub enum WallControl {
     /// At `velocity` (m/s) along the normal: > 0 moves into the particles.
     Velocity(f64),
     /// Holding the normal `stress` (N/m in 2D, Pa in 3D; compression > 0)
-    /// on the span of the particles, as a first-order servo: the wall moves
-    /// at (F₀ − F)/(K τ), with F₀ = stress × span, F the normal load, K the
-    /// summed contact stiffness and τ = `response` (s), capped at
+    /// on the span of the particles, as a proportional–integral servo: the
+    /// wall moves at u + (F₀ − F)/(K τ), with F₀ = stress × span, F the
+    /// normal load, K the wall contacts' summed stiffness and τ =
+    /// `response` (s). (K exceeds the packing's stiffness by about L/d̄,
+    /// so the stress settles in about τ L/d̄; a smaller K, the packing's
+    /// affine estimate, chattered: the wall's own contacts answer within a
+    /// step with the full K.)
+    /// u integrates the proportional speed over the time `integral` × τ
+    /// (0: no integral term), so that a wall that must keep moving (the
+    /// lateral wall of a biaxial test) does so without a standing stress
+    /// error; `retreat` (1/s) is a feed-forward strain rate at which the
+    /// wall backs away, in proportion to the particles' extent along the
+    /// normal (a biaxial test's volume-keeping estimate of the lateral
+    /// wall's motion, which the integral term then corrects). Capped at
     /// `max_speed`; at `max_speed` towards the particles when untouched.
     Stress {
         stress: f64,
         response: f64,
+        integral: f64,
+        retreat: f64,
         max_speed: f64,
     },
+    /// At the strain rate `rate` (1/s) of the particles' extent along the
+    /// normal: speed = rate × extent (ε̇ = ẏ/y constant, spec C.2's top
+    /// wall). Normal along an axis.
+    StrainRate(f64),
 }
 
 /// A plane (a line in 2D) whose position is driven along its normal: by a
@@ -248,6 +265,9 @@ pub struct ControlledPlane<D: Dim> {
     pub speed: f64,
     /// Displacement since the candidates were last refreshed (m).
     moved: f64,
+    /// The stress servo's integral term (m/s) and the last step's Δt.
+    drift: f64,
+    dt: f64,
 }
 
 impl<D: Dim> ControlledPlane<D> {
@@ -255,30 +275,39 @@ impl<D: Dim> ControlledPlane<D> {
     pub fn new(point: D::V, normal: D::V, control: WallControl) -> Option<Self> {
         let plane = Plane::<D>::new(point, normal);
         let axis_aligned = (0..D::D).any(|k| plane.normal.get(k).abs() == 1.0);
-        if matches!(control, WallControl::Stress { .. }) && !axis_aligned {
+        if !matches!(control, WallControl::Velocity(_)) && !axis_aligned {
             return None;
         }
         let speed = match control {
             WallControl::Velocity(v) => v,
-            WallControl::Stress { .. } => 0.0,
+            _ => 0.0,
         };
         Some(ControlledPlane {
             plane,
             control,
             speed,
             moved: 0.0,
+            drift: 0.0,
+            dt: 0.0,
         })
     }
     /// The span the stress acts on: the extent across the normal (2D), the
     /// product of the two extents across it (3D).
     fn span(&self, extent: [f64; 3]) -> f64 {
-        let axis = (0..D::D)
-            .find(|&k| self.plane.normal.get(k).abs() == 1.0)
-            .unwrap_or(0);
+        let axis = self.axis();
         (0..D::D)
             .filter(|&k| k != axis)
             .map(|k| extent[k])
             .product()
+    }
+}
+
+impl<D: Dim> ControlledPlane<D> {
+    /// The axis the normal is along.
+    fn axis(&self) -> usize {
+        (0..D::D)
+            .find(|&k| self.plane.normal.get(k).abs() == 1.0)
+            .unwrap_or(0)
     }
 }
 
@@ -291,6 +320,7 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
         self.plane.normal * self.speed
     }
     fn advance(&mut self, _t: f64, dt: f64) {
+        self.dt = dt;
         self.plane.point += self.plane.normal * (self.speed * dt);
         self.moved += (self.speed * dt).abs();
     }
@@ -304,21 +334,32 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
         self.moved = 0.0;
     }
     fn wants_load(&self) -> bool {
-        matches!(self.control, WallControl::Stress { .. })
+        !matches!(self.control, WallControl::Velocity(_))
     }
     fn set_load(&mut self, load: WallLoad<D>) {
+        if let WallControl::StrainRate(rate) = self.control {
+            self.speed = rate * load.extent[self.axis()];
+        }
         if let WallControl::Stress {
             stress,
             response,
+            integral,
+            retreat,
             max_speed,
         } = self.control
         {
+            let feed = -retreat * load.extent[self.axis()];
             let target = stress * self.span(load.extent);
             let normal_load = load.force.dot(self.plane.normal);
             self.speed = if load.contacts == 0 || load.stiffness <= 0.0 {
                 max_speed
             } else {
-                ((target - normal_load) / (load.stiffness * response)).clamp(-max_speed, max_speed)
+                let p = (target - normal_load) / (load.stiffness * response);
+                if integral > 0.0 {
+                    self.drift = (self.drift + p * self.dt / (integral * response))
+                        .clamp(-max_speed, max_speed);
+                }
+                (feed + self.drift + p).clamp(-max_speed, max_speed)
             };
         }
     }
@@ -343,30 +384,45 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
             WallControl::Stress {
                 stress,
                 response,
+                integral,
+                retreat,
                 max_speed,
             } => {
                 e.u64(1);
                 e.f64(stress);
                 e.f64(response);
+                e.f64(integral);
+                e.f64(retreat);
                 e.f64(max_speed);
+            }
+            WallControl::StrainRate(rate) => {
+                e.u64(2);
+                e.f64(rate);
             }
         }
         e.f64(self.speed);
         e.f64(self.moved);
+        e.f64(self.drift);
+        e.f64(self.dt);
     }
     fn restore_state(&mut self, d: &mut Decoder<'_>) -> Result<(), CheckpointError> {
         self.plane.point = d.vector("controlled plane")?;
         self.plane.normal = d.vector("controlled plane")?;
         self.control = match d.u64("controlled plane")? {
             0 => WallControl::Velocity(d.f64("controlled plane")?),
+            2 => WallControl::StrainRate(d.f64("controlled plane")?),
             _ => WallControl::Stress {
                 stress: d.f64("controlled plane")?,
                 response: d.f64("controlled plane")?,
+                integral: d.f64("controlled plane")?,
+                retreat: d.f64("controlled plane")?,
                 max_speed: d.f64("controlled plane")?,
             },
         };
         self.speed = d.f64("controlled plane")?;
         self.moved = d.f64("controlled plane")?;
+        self.drift = d.f64("controlled plane")?;
+        self.dt = d.f64("controlled plane")?;
         Ok(())
     }
 }

@@ -281,6 +281,8 @@ fn a_static_mixed_packing_carries_the_servo_walls_stress() {
     let servo = WallControl::Stress {
         stress: sigma,
         response: 2e-3,
+        integral: 0.0,
+        retreat: 0.0,
         max_speed: 0.05,
     };
     w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(1.0, 0.0))), 1);

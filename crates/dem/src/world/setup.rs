@@ -329,8 +329,17 @@ impl<D: Dim> World<D> {
         for i in 0..self.len() {
             for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                 let j = nl.j[k] as usize;
-                let d = self.image(x[i] - x[j]).norm();
-                let delta = self.r[i] + self.r[j] - d;
+                let delta = if self.shaped() && (self.half[i] > 0.0 || self.half[j] > 0.0) {
+                    // elongated shapes: their deepest contact point
+                    let cps = self.pair_points(i, j);
+                    cps.points
+                        .iter()
+                        .flatten()
+                        .map(|c| c.delta)
+                        .fold(0.0, f64::max)
+                } else {
+                    self.r[i] + self.r[j] - self.image(x[i] - x[j]).norm()
+                };
                 if delta > 0.0 {
                     let (a, b) = (self.id[i].min(self.id[j]), self.id[i].max(self.id[j]));
                     out.push((a, b, delta));
@@ -349,10 +358,22 @@ impl<D: Dim> World<D> {
         let mut out = vec![];
         for (w, wall) in self.walls.iter().enumerate() {
             for i in 0..self.len() {
-                if let Some(p) = wall.probe(self.x[i], self.r[i]) {
-                    if p.delta > self.cfg.max_overlap_fraction * self.r[i] {
-                        out.push((self.id[i], w, p.delta));
-                    }
+                // an elongated particle: its two end disks (what touches)
+                let probes: Vec<(f64, Option<crate::wall::WallProbe<D>>)> =
+                    if self.shaped() && self.half[i] > 0.0 {
+                        let a = D::body_axis(self.orient[i]) * self.half[i];
+                        [self.x[i] - a, self.x[i] + a]
+                            .map(|e| (self.cap[i], wall.probe(e, self.cap[i])))
+                            .to_vec()
+                    } else {
+                        vec![(self.r[i], wall.probe(self.x[i], self.r[i]))]
+                    };
+                let worst = probes
+                    .iter()
+                    .filter_map(|(r, p)| p.map(|p| (p.delta, p.delta / r)))
+                    .fold((0.0, 0.0), |a: (f64, f64), b| if b.1 > a.1 { b } else { a });
+                if worst.1 > self.cfg.max_overlap_fraction {
+                    out.push((self.id[i], w, worst.0));
                 }
             }
         }
