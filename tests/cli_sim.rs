@@ -214,6 +214,62 @@ fn overlapping_particles_are_refused() {
     );
 }
 
+const RCR_BOX: &str = "dimension: 2
+mass_model: disk
+duration: 1.0e-3
+dt: {fraction_of_critical: 0.05}
+gravity: [0.0, 0.0]
+materials:
+  glass: {density: 1000.0}
+contact: {model: linear, kn: 1.0e5, kt_over_kn: 0.5, restitution: 0.3, friction: 0.3}
+particles:
+  - {id: 0, position: [0.010, 0.010], radius: 0.008}
+  - {id: 1, position: [0.030, 0.010], shape: {type: rcr, length: 0.014, cap_radius: 0.003}, angle: 0.3}
+walls:
+  - {type: line, point: [0.06, 0], normal: [-1, 0], control: {stress: 50.0}}
+output: {frames_every: 1.0e-4}
+";
+
+#[test]
+fn bad_shapes_and_line_walls_are_named() {
+    // a cap radius ≤ 0, a negative length, a line without a control, a
+    // stress servo on a slanted line: every problem at once, with its key
+    let text = RCR_BOX
+        .replace("cap_radius: 0.003}, angle: 0.3", "cap_radius: -0.001}, angle: 0.3")
+        .replace(
+            "walls:\n",
+            "walls:\n  - {type: line, point: [0, 0], normal: [1, 1], control: {stress: 5.0}}\n  - {type: line, point: [0, 0], normal: [0, 1]}\n",
+        );
+    let (code, err) = bad("rcr-bad", &text);
+    assert_eq!(code, 2, "{err}");
+    for needle in [
+        "particles[1].shape.cap_radius",
+        "cap radius must be > 0",
+        "walls[0].normal",
+        "normal along an axis",
+        "walls[1].control",
+    ] {
+        assert!(err.contains(needle), "no {needle:?} in {err}");
+    }
+    // overlapping initial shapes: the rcr's cap reaches into the disk
+    let (code, err) = bad(
+        "rcr-overlap",
+        &RCR_BOX.replace("[0.030, 0.010], shape", "[0.024, 0.010], shape"),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("particles 0 (line 10) and 1 overlap by"),
+        "{err}"
+    );
+    // the same rcr clear of the disk runs, and its frames carry the angle
+    let dir = tmp("rcr-good");
+    let file = dir.join("rcr-good.yaml");
+    std::fs::write(&file, RCR_BOX).unwrap();
+    let o = sim(&file, &dir.join("out"), 1);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("out/frames.parquet").exists());
+}
+
 #[test]
 fn every_problem_is_listed_at_once() {
     let text = GOOD

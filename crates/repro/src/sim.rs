@@ -25,6 +25,8 @@ impl Sink for ParquetSink {
                 radius: p.radius,
                 species: p.species,
                 tag: p.tag,
+                angle: p.angle,
+                length: p.shape.length(),
             }),
         )?;
         Ok(())
@@ -43,6 +45,8 @@ impl Sink for ParquetSink {
                 fn_mag: c.fn_mag,
                 ft: c.ft,
                 sliding: c.sliding,
+                elongated: c.elongated as u32,
+                second: c.second,
             }),
         )?;
         Ok(())
@@ -200,7 +204,9 @@ pub fn walls_of(sc: &scenario::Scenario) -> Vec<export::WallGeometry> {
     sc.walls
         .iter()
         .map(|w| match &w.kind {
-            &scenario::WallKind::Plane { point, normal } => {
+            // (a line is drawn where it starts)
+            &scenario::WallKind::Plane { point, normal }
+            | &scenario::WallKind::Line { point, normal, .. } => {
                 export::WallGeometry::Plane { point, normal }
             }
             &scenario::WallKind::Cylinder {

@@ -1,14 +1,14 @@
 //! From a checked [`Scenario`] to a [`dem::World`].
 
 use crate::ScenarioError;
-use crate::spec::{DtSpec, Scenario, WallKind};
+use crate::spec::{DtSpec, LineControl, Scenario, WallKind};
 use dem::checkpoint::{CheckpointError, Checkpointer};
 use dem::contact::{Material, PairParams, PairTable};
 use dem::driver::{RunPlan, RunStats};
 use dem::sink::Sink;
 use dem::{
-    ContactOptions, Cylinder, Dim, Dim2, Dim3, LawKind, ParticleInit, Plane, SurfaceMotion, Vector,
-    World, WorldConfig,
+    ContactOptions, ControlledPlane, Cylinder, Dim, Dim2, Dim3, LawKind, ParticleInit, Plane,
+    SurfaceMotion, Vector, WallControl, World, WorldConfig,
 };
 use yamlcheck::Problems;
 
@@ -265,6 +265,7 @@ impl Scenario {
                 center: D::vec_from3(match ws.kind {
                     WallKind::Plane { point, .. }
                     | WallKind::Cylinder { point, .. }
+                    | WallKind::Line { point, .. }
                     | WallKind::Mesh { point, .. } => point,
                 }),
                 omega: D::angular_about(ws.rotation_axis, ws.angular_velocity),
@@ -283,6 +284,41 @@ impl Scenario {
                     D::vec_from3(*axis),
                     *radius,
                 )),
+                WallKind::Line {
+                    point,
+                    normal,
+                    control,
+                } => {
+                    let r_min = self
+                        .particles
+                        .iter()
+                        .map(|p| p.shape.cap_radius(p.radius))
+                        .fold(f64::INFINITY, f64::min);
+                    let dt = w.dt();
+                    let c = match *control {
+                        LineControl::Velocity(v) => WallControl::Velocity(v),
+                        LineControl::Stress {
+                            stress,
+                            response,
+                            integral,
+                            max_speed,
+                        } => WallControl::Stress {
+                            stress,
+                            response: response.unwrap_or(20.0 * dt),
+                            integral,
+                            retreat: 0.0,
+                            max_speed: max_speed.unwrap_or(if r_min.is_finite() {
+                                0.01 * r_min / dt
+                            } else {
+                                1.0
+                            }),
+                        },
+                    };
+                    Box::new(
+                        ControlledPlane::<D>::new(D::vec_from3(*point), D::vec_from3(*normal), c)
+                            .expect("checked when read: a stress-controlled normal along an axis"),
+                    )
+                }
                 // (2D scenarios with a mesh are refused when read)
                 WallKind::Mesh { mesh, .. } => {
                     D::mesh_wall(dem::MeshWall::new(mesh.0.clone())).expect("a mesh in 3D")
@@ -292,7 +328,7 @@ impl Scenario {
             w.add_wall(wall, (nm + k) as u32);
         }
         for ps in &self.particles {
-            w.add_particle(ParticleInit {
+            let init = ParticleInit {
                 id: ps.id,
                 position: D::vec_from3(ps.position),
                 velocity: D::vec_from3(ps.velocity),
@@ -300,7 +336,9 @@ impl Scenario {
                 radius: ps.radius,
                 species: self.material(&ps.material) as u32,
                 tag: ps.tag,
-            });
+            };
+            let orient = D::orient_from_angle(ps.angle).unwrap_or_default();
+            w.add_shaped_particle(init, ps.shape, orient)?;
         }
         let mut next_id = self.particles.iter().map(|x| x.id + 1).max().unwrap_or(0);
         // resource checks before anything is allocated for a packing

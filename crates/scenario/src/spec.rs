@@ -45,6 +45,12 @@ pub struct ParticleSpec {
     pub radius: f64,
     pub material: String,
     pub tag: u32,
+    /// Disk/sphere, or (2D) a rounded-cap rectangle: `shape: {type: rcr,
+    /// length, cap_radius}` (its `radius` is then the bounding radius,
+    /// L/2 + R′, and may be left out).
+    pub shape: dem::Shape,
+    /// Orientation angle (rad, 2D).
+    pub angle: f64,
     pub line: usize,
     pub col: usize,
 }
@@ -72,6 +78,14 @@ pub enum WallKind {
         axis: [f64; 3],
         radius: f64,
     },
+    /// A line (2D) or plane driven along its normal:
+    /// `{type: line, point, normal, control: {velocity: V} | {stress: S}}`
+    /// (`dem::ControlledPlane`).
+    Line {
+        point: [f64; 3],
+        normal: [f64; 3],
+        control: LineControl,
+    },
     /// A triangle mesh read from an STL file (binary or ASCII), placed as
     /// the file has it; `point` is a point of its rotation axis.
     Mesh {
@@ -79,6 +93,21 @@ pub enum WallKind {
         /// The file as the scenario names it (relative to the scenario's directory).
         file: String,
         mesh: MeshData,
+    },
+}
+
+/// How a `line` wall moves: at a velocity along its normal (> 0 into the
+/// particles), or holding a stress (N/m in 2D) with the servo's response
+/// time (s; default 20 Δt), integral time (in response times; default 0)
+/// and speed cap (m/s; default 1 % of the smallest radius per step).
+#[derive(Clone, Debug, PartialEq)]
+pub enum LineControl {
+    Velocity(f64),
+    Stress {
+        stress: f64,
+        response: Option<f64>,
+        integral: f64,
+        max_speed: Option<f64>,
     },
 }
 
@@ -584,7 +613,33 @@ fn read_particles(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> 
                 .map(|v| pad3(&v))
                 .unwrap_or([0.0; 3])
         };
-        let radius = x.positive("radius", p);
+        let shape = match x.get("shape") {
+            None => Some(dem::Shape::Round),
+            Some(sn) => read_shape(sn, &format!("{path}.shape"), dim, p),
+        };
+        let angle = if dim == 2 {
+            x.f64_opt("angle", p).unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        let radius = match shape {
+            Some(s @ dem::Shape::Rcr { .. }) if x.get("radius").is_none() => {
+                Some(s.bounding_radius(0.0))
+            }
+            _ => x.positive("radius", p),
+        };
+        if let (Some(s @ dem::Shape::Rcr { .. }), Some(r)) = (shape, radius)
+            && (r - s.bounding_radius(0.0)).abs() > 1e-12 * r
+        {
+            p.node(
+                it,
+                &format!("{path}.radius"),
+                format!(
+                    "an rcr's radius is its bounding radius L/2 + R′ = {} (got {r}); leave it out",
+                    s.bounding_radius(0.0)
+                ),
+            );
+        }
         let material = match x.get("material") {
             Some(mn) => material_ref(mn, &format!("{path}.material"), names, p),
             None if names.len() == 1 => Some(names[0].to_string()),
@@ -599,7 +654,9 @@ fn read_particles(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> 
         };
         let tag = x.u64_opt("tag", p).unwrap_or(0) as u32;
         x.finish(p);
-        if let (Some(position), Some(radius), Some(material)) = (position, radius, material) {
+        if let (Some(position), Some(radius), Some(material), Some(shape)) =
+            (position, radius, material, shape)
+        {
             out.push(ParticleSpec {
                 id,
                 position,
@@ -608,11 +665,57 @@ fn read_particles(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> 
                 radius,
                 material,
                 tag,
+                shape,
+                angle,
                 line: it.line,
                 col: it.col,
             });
         }
     }
+    out
+}
+
+/// `shape: {type: rcr, length: L, cap_radius: R′}` (2D only).
+fn read_shape(n: &Node, path: &str, dim: usize, p: &mut Problems) -> Option<dem::Shape> {
+    let mut x = Map::open(n, path, p)?;
+    let kind = x.choice("type", &["disk", "sphere", "rcr"], true, p);
+    let out = match kind {
+        Some("rcr") => {
+            if dim != 2 {
+                p.node(n, &format!("{path}.type"), "an rcr needs dimension: 2");
+            }
+            let length = x.f64_opt("length", p);
+            let cap = x.f64_opt("cap_radius", p);
+            if length.is_none() {
+                p.node(n, &format!("{path}.length"), "missing required key");
+            }
+            if cap.is_none() {
+                p.node(n, &format!("{path}.cap_radius"), "missing required key");
+            }
+            match (length, cap) {
+                (Some(length), Some(cap_radius)) => {
+                    let s = dem::Shape::Rcr { length, cap_radius };
+                    match s.problem() {
+                        Some(why) => {
+                            let key = if cap_radius > 0.0 {
+                                "length"
+                            } else {
+                                "cap_radius"
+                            };
+                            let at = x.get(key).unwrap_or(n);
+                            p.node(at, &format!("{path}.{key}"), why);
+                            None
+                        }
+                        None => Some(s),
+                    }
+                }
+                _ => None,
+            }
+        }
+        Some(_) => Some(dem::Shape::Round),
+        None => None,
+    };
+    x.finish(p);
     out
 }
 
@@ -757,6 +860,55 @@ fn read_packings(m: &mut Map, dim: usize, names: &[&str], p: &mut Problems) -> V
 }
 
 /// The per-pair or per-wall contact parameters that override `contact:`.
+/// `{velocity: V}` or `{stress: S, response?, integral?, max_speed?}`.
+fn read_line_control(n: &Node, path: &str, p: &mut Problems) -> Option<LineControl> {
+    let mut x = Map::open(n, path, p)?;
+    let velocity = x.f64_opt("velocity", p);
+    let stress = x.f64_opt("stress", p);
+    let out = match (velocity, stress) {
+        (Some(v), None) => Some(LineControl::Velocity(v)),
+        (None, Some(stress)) => {
+            let response = x.f64_opt("response", p);
+            let integral = x.f64_opt("integral", p).unwrap_or(0.0);
+            let max_speed = x.f64_opt("max_speed", p);
+            for (key, v) in [("response", response), ("max_speed", max_speed)] {
+                if let Some(v) = v
+                    && !(v > 0.0)
+                {
+                    p.node(
+                        x.get(key).unwrap_or(n),
+                        &format!("{path}.{key}"),
+                        format!("must be > 0 (got {v})"),
+                    );
+                }
+            }
+            if !(integral >= 0.0) {
+                p.node(
+                    x.get("integral").unwrap_or(n),
+                    &format!("{path}.integral"),
+                    format!("must be ≥ 0 (got {integral})"),
+                );
+            }
+            Some(LineControl::Stress {
+                stress,
+                response,
+                integral,
+                max_speed,
+            })
+        }
+        _ => {
+            p.node(
+                n,
+                path,
+                "give exactly one of velocity: V (m/s) or stress: S (N/m)",
+            );
+            None
+        }
+    };
+    x.finish(p);
+    out
+}
+
 struct ContactOverrides {
     friction: Option<f64>,
     restitution: Option<f64>,
@@ -797,7 +949,7 @@ fn read_walls(
         let Some(mut x) = Map::open(it, &path, p) else {
             continue;
         };
-        let kind = x.choice("type", &["plane", "cylinder", "mesh"], true, p);
+        let kind = x.choice("type", &["plane", "cylinder", "mesh", "line"], true, p);
         let point = x.vector("point", dim, kind.is_some(), p).map(|v| pad3(&v));
         let shape = match kind {
             Some("plane") => {
@@ -810,6 +962,42 @@ fn read_walls(
                 point
                     .zip(normal)
                     .map(|(point, normal)| WallKind::Plane { point, normal })
+            }
+            Some("line") => {
+                let normal = x.vector("normal", dim, true, p).map(|v| pad3(&v));
+                if let Some(nv) = &normal
+                    && nv.iter().all(|c| *c == 0.0)
+                {
+                    p.node(it, &format!("{path}.normal"), "must not be zero");
+                }
+                let control = match x.get("control") {
+                    Some(cn) => read_line_control(cn, &format!("{path}.control"), p),
+                    None => {
+                        p.node(
+                            it,
+                            &format!("{path}.control"),
+                            "missing required key ({velocity: V} or {stress: S})",
+                        );
+                        None
+                    }
+                };
+                if let (Some(nv), Some(LineControl::Stress { .. })) = (&normal, &control) {
+                    let axis = nv.iter().filter(|c| **c != 0.0).count() == 1;
+                    if !axis {
+                        p.node(
+                            it,
+                            &format!("{path}.normal"),
+                            "a stress-controlled line needs a normal along an axis (the stress acts on the particles' extent across it)",
+                        );
+                    }
+                }
+                point
+                    .zip(normal.zip(control))
+                    .map(|(point, (normal, control))| WallKind::Line {
+                        point,
+                        normal,
+                        control,
+                    })
             }
             Some("cylinder") => {
                 // the axis is needed in 3D; in 2D the cylinder is the circle about `point`

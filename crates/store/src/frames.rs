@@ -1,8 +1,12 @@
 //! Frames and contact snapshots of a simulation, as Parquet tables.
 //!
 //! `frames.parquet`: one row per particle per frame, columns
-//! `time, id, x, y, z, vx, vy, vz, wx, wy, wz, radius, species, tag`
-//! (SI units in the field metadata; 2D runs have z = vz = wx = wy = 0).
+//! `time, id, x, y, z, vx, vy, vz, wx, wy, wz, radius, species, tag,
+//! angle, length` (SI units in the field metadata; 2D runs have
+//! z = vz = wx = wy = 0; `angle` is a 2D particle's orientation about z, 0
+//! in 3D; `length` the core segment of an elongated particle, a 2D
+//! rounded-cap rectangle, whose `radius` is then its bounding radius
+//! L/2 + R′; 0 for disks and spheres).
 //! `contacts.parquet`: one row per touching contact per snapshot.
 
 use crate::table::{Cell, ColType::*, StoreError, TableMark, TableSchema, TableWriter, col};
@@ -29,9 +33,11 @@ pub mod frame {
     pub const RADIUS: Column = col("radius", F64, "m");
     pub const SPECIES: Column = col("species", U32, "");
     pub const TAG: Column = col("tag", U32, "");
+    pub const ANGLE: Column = col("angle", F64, "rad");
+    pub const LENGTH: Column = col("length", F64, "m");
     /// In file order.
-    pub const ALL: [Column; 14] = [
-        TIME, ID, X, Y, Z, VX, VY, VZ, WX, WY, WZ, RADIUS, SPECIES, TAG,
+    pub const ALL: [Column; 16] = [
+        TIME, ID, X, Y, Z, VX, VY, VZ, WX, WY, WZ, RADIUS, SPECIES, TAG, ANGLE, LENGTH,
     ];
 }
 
@@ -67,6 +73,11 @@ pub fn contacts_schema() -> TableSchema {
             col("fty", F64, "N"),
             col("ftz", F64, "N"),
             col("sliding", Bool, ""),
+            // elongated bodies in the contact (0 disk–disk/sphere, 1 disk–rcr
+            // or rcr–wall, 2 rcr–rcr): the contact type of partial tensors
+            col("elongated", U32, ""),
+            // the second point of a two-point (side–side) contact
+            col("second", Bool, ""),
         ],
     }
 }
@@ -80,6 +91,10 @@ pub struct ParticleRow {
     pub radius: f64,
     pub species: u32,
     pub tag: u32,
+    /// Orientation about z (rad; 0 in 3D).
+    pub angle: f64,
+    /// Core segment length (0 for disks and spheres).
+    pub length: f64,
 }
 
 pub struct ContactRow {
@@ -93,6 +108,8 @@ pub struct ContactRow {
     pub fn_mag: f64,
     pub ft: [f64; 3],
     pub sliding: bool,
+    pub elongated: u32,
+    pub second: bool,
 }
 
 /// Writer of `frames.parquet` and (if asked) `contacts.parquet` in a directory.
@@ -182,6 +199,8 @@ impl SimWriter {
                 Cell::F64(r.radius),
                 Cell::U32(r.species),
                 Cell::U32(r.tag),
+                Cell::F64(r.angle),
+                Cell::F64(r.length),
             ])?;
         }
         Ok(())
@@ -216,6 +235,8 @@ impl SimWriter {
                 Cell::F64(c.ft[1]),
                 Cell::F64(c.ft[2]),
                 Cell::Bool(c.sliding),
+                Cell::U32(c.elongated),
+                Cell::Bool(c.second),
             ])?;
         }
         Ok(())

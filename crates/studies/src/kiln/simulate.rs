@@ -403,6 +403,8 @@ fn rotate<D: Dim>(
                     radius: q.radius,
                     species: q.species,
                     tag: q.tag,
+                    angle: q.angle,
+                    length: q.shape.length(),
                 }
             }),
         )?;

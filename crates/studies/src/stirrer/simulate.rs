@@ -542,6 +542,8 @@ impl Recorder<'_> {
                 radius: q.radius,
                 species: q.species,
                 tag: q.tag,
+                angle: q.angle,
+                length: q.shape.length(),
             }),
         )?;
         let (mean, max) = overlaps(&w.contacts(), self.d);

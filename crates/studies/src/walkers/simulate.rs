@@ -53,6 +53,8 @@ impl Stage for Simulate {
                         radius: 0.0,
                         species: 0,
                         tag: 0,
+                        angle: 0.0,
+                        length: 0.0,
                     }),
                 )?;
                 (ctx.progress)(s as f64 / steps.max(1) as f64);
