@@ -9,8 +9,10 @@
 //!   names, types and units spelled once; each table fingerprinted on its own.
 //! * [`StudyDecl`]: a study's name, title, parameters and tables — what the
 //!   registry lists.
-//! * one module per study with its result tables ([`walkers`], [`kiln`], [`kruyt`]).
+//! * one module per study with its result tables ([`walkers`], [`kiln`],
+//!   [`stirrer`], [`kruyt`], [`azema`]).
 
+pub mod azema;
 pub mod kiln;
 pub mod kruyt;
 pub mod param;

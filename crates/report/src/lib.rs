@@ -8,6 +8,7 @@
 //! so; the report never fails as a whole because one study has not been run.
 //! The output depends only on the result files, so the pipeline can cache it.
 
+mod azema;
 pub mod figure;
 mod generic;
 mod kiln;
@@ -96,6 +97,7 @@ fn renderer(study: &str) -> Option<fn(&SectionInput) -> Section> {
     match study {
         "rotary_kiln" => Some(kiln::section),
         "kruyt" => Some(kruyt::section),
+        "azema" => Some(azema::section),
         "stirrer" => Some(stirrer::section),
         "random_walkers" => Some(walkers::section),
         _ => None,
