@@ -5,6 +5,7 @@ experiments:
   - experiments/kiln_calibration.yaml
   - experiments/stirrer.yaml
   - experiments/kruyt.yaml
+  - experiments/azema.yaml
 profiles: [smoke, quick, paper]
 default_profile: quick
 report: report/

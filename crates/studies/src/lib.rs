@@ -2,10 +2,10 @@
 //! maps experiment parameters to engine setups and implements its stages
 //! (`pipeline::Stage`); the pipeline never sees physics.
 
+pub mod azema;
 pub mod kiln;
 pub mod kruyt;
 mod phases;
-pub mod planned;
 pub mod stirrer;
 pub mod walkers;
 
@@ -111,7 +111,7 @@ pub fn registry() -> Vec<Box<dyn pipeline::Study>> {
     vec![
         Box::new(kiln::Kiln),
         Box::new(stirrer::Stirrer),
-        Box::new(planned::Planned(&planned::AZEMA)),
+        Box::new(azema::Azema),
         Box::new(kruyt::Kruyt),
         Box::new(walkers::RandomWalkers),
     ]
