@@ -81,6 +81,24 @@ pub enum BenchCmd {
         #[arg(long, value_name = "SECONDS")]
         checkpoint_every: Option<f64>,
     },
+    /// The cost of rounded-cap rectangles against disks (issue #13): the
+    /// same 2D box of N particles on a lattice, settled under gravity, once
+    /// as disks (d ∈ [1, 2] mm) and once as the rcr inscribed in them
+    /// (η = 0.7), at one Δt (the rcr's). Prints each rate
+    /// (disks_particle_steps_per_s=, rcr_particle_steps_per_s=), contacts
+    /// per particle, and rcr_cost_over_disks=.
+    Shapes {
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long, default_value_t = 4000)]
+        particles: usize,
+        /// Timed steps.
+        #[arg(long, default_value_t = 5000)]
+        steps: u64,
+        /// Untimed settling steps.
+        #[arg(long, default_value_t = 30000)]
+        settle_steps: u64,
+    },
 }
 
 /// Writes world checkpoints during the timed steps and times them.
@@ -117,6 +135,28 @@ impl dem::checkpoint::Checkpointer<dem::Dim3> for BenchCheckpoints {
 pub fn run(cmd: BenchCmd) -> Result<i32> {
     match cmd {
         BenchCmd::Noop { tasks, repeat, dir } => noop(tasks, repeat, dir),
+        BenchCmd::Shapes {
+            threads,
+            particles,
+            steps,
+            settle_steps,
+        } => {
+            let mut b = rayon::ThreadPoolBuilder::new();
+            if let Some(t) = threads {
+                if let Err(e) = crate::check_threads(t) {
+                    eprintln!("error: --threads {e}");
+                    return Ok(2);
+                }
+                b = b.num_threads(t);
+            }
+            if particles == 0 {
+                eprintln!("error: --particles 0: give at least one particle");
+                return Ok(2);
+            }
+            let pool = b.build().context("thread pool")?;
+            let nthreads = pool.current_num_threads();
+            pool.install(|| shapes(nthreads, particles, steps, settle_steps))
+        }
         BenchCmd::Drum {
             threads,
             steps,
@@ -261,6 +301,113 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             })
         }
     }
+}
+
+/// A 2D box of `n` particles on a lattice (sizes seeded), all disks or all
+/// the rcr inscribed in them, settled and then timed.
+fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
+    use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
+    use dem::{Dim, Dim2, MassModel, ParticleInit, Plane, Shape, WorldConfig};
+    let (d_min, kn, density) = (1e-3, 1e6, 2500.0);
+    let mut t = PairTable::new(1);
+    t.set(
+        0,
+        0,
+        PairParams::linear(kn, 0.5 * kn, 0.3, 0.5, TangentialDamping::EqualNormal),
+    );
+    // the lightest particle: the smallest rcr
+    let r0 = 0.5 * d_min;
+    let m_min = density * Shape::rcr_area(1.4 * r0, 0.3 * r0);
+    let cfg = WorldConfig::<Dim2> {
+        dt: 0.1 * (m_min / kn).sqrt(),
+        gravity: Dim2::vec_from3([0.0, -9.81, 0.0]),
+        mass_model: MassModel::Disk { thickness: 1.0 },
+        ..Default::default()
+    };
+    let mat = Material {
+        density,
+        youngs_modulus: 1.0,
+        poisson_ratio: 0.0,
+    };
+    let mut w = dem::World::new(cfg, t, vec![mat]);
+    let nx = ((n as f64).sqrt().ceil() as usize).max(1);
+    let cell = 2.2 * d_min;
+    let width = nx as f64 * cell;
+    w.add_wall(
+        Box::new(Plane::new(
+            Dim2::vec_from3([0.0; 3]),
+            Dim2::vec_from3([1.0, 0.0, 0.0]),
+        )),
+        0,
+    );
+    w.add_wall(
+        Box::new(Plane::new(
+            Dim2::vec_from3([0.0; 3]),
+            Dim2::vec_from3([0.0, 1.0, 0.0]),
+        )),
+        0,
+    );
+    w.add_wall(
+        Box::new(Plane::new(
+            Dim2::vec_from3([width, 0.0, 0.0]),
+            Dim2::vec_from3([-1.0, 0.0, 0.0]),
+        )),
+        0,
+    );
+    let mut rng = dem::rng::Rng::new(1);
+    for k in 0..n {
+        let d = d_min / (1.0 - 0.5 * rng.uniform());
+        let x = [
+            cell * ((k % nx) as f64 + 0.5),
+            cell * ((k / nx) as f64 + 0.5),
+            0.0,
+        ];
+        let angle = std::f64::consts::PI * rng.uniform();
+        let p = ParticleInit {
+            id: k as u64,
+            position: Dim2::vec_from3(x),
+            velocity: Dim2::vec_from3([0.0; 3]),
+            omega: 0.0,
+            radius: 0.5 * d,
+            species: 0,
+            tag: 0,
+        };
+        if rcr {
+            let r = 0.5 * d;
+            let shape = Shape::Rcr {
+                length: 1.4 * r,
+                cap_radius: 0.3 * r,
+            };
+            w.add_shaped_particle(p, shape, angle)?;
+        } else {
+            w.add_particle(p);
+        }
+    }
+    Ok(w)
+}
+
+fn shapes(threads: usize, n: usize, steps: u64, settle: u64) -> Result<i32> {
+    let mut rates = vec![];
+    for (name, rcr) in [("disks", false), ("rcr", true)] {
+        let mut w = shape_box(n, rcr)?;
+        w.set_record_contacts(false);
+        Driver::new().run(&mut w, Some(settle))?;
+        let t0 = Instant::now();
+        Driver::new().run(&mut w, Some(steps))?;
+        let wall = t0.elapsed().as_secs_f64();
+        let rate = (n as u64 * steps) as f64 / wall;
+        let z = w.contact_counts().iter().map(|&c| c as f64).sum::<f64>() / n as f64;
+        println!(
+            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={}",
+            w.dt(),
+            w.list_stats().0
+        );
+        println!("{name}_particle_steps_per_s={rate:.0}");
+        println!("{name}_state_hash={}", store::hash_bytes(&w.state_bytes()));
+        rates.push(rate);
+    }
+    println!("rcr_cost_over_disks={:.3}", rates[0] / rates[1]);
+    Ok(0)
 }
 
 fn noop(tasks: usize, repeat: usize, keep: Option<std::path::PathBuf>) -> Result<i32> {
