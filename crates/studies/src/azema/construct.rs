@@ -9,8 +9,8 @@
 //! - *Intermediate*: a central band of thickness H′ split into n_b
 //!   sub-bands with N_α/n_b hosts each. Eq (2) (H′ = H − M*(H − ε)) gives
 //!   H′ only to first order: the band's variance is ∝ H′², not H′. We start
-//!   from H′² = H² − M*(H² − ε²) (uniform bands) and correct H′ after every
-//!   draw by the miss M − M*, redrawing until |M − M*| < tolerance.
+//!   from H′² = H² − M*(H² − ε²) (uniform bands) and bisect H′ on the sign
+//!   of M − M* after every draw, redrawing until |M − M*| < tolerance.
 //!
 //! M = (S_r² − S²)/(S_r² − S₀²) with S² the variance of the hosts' heights,
 //! S_r² the mean over realisations of the homogeneous construction and S₀²
@@ -171,6 +171,7 @@ pub fn choose_hosts(
     let mut band = (h * h - c.m_star * (h * h - eps * eps))
         .max(eps * eps)
         .sqrt();
+    let (mut lo, mut hi) = (eps, h);
     let mut closest = f64::NAN;
     for draw in 1..=c.max_draws {
         let hosts = if c.m_star >= 1.0 {
@@ -190,8 +191,18 @@ pub fn choose_hosts(
                 draws: draw,
             });
         }
-        // too segregated (M > M*): widen the band, and the reverse
-        band = (band * (1.0 + 0.5 * (m - c.m_star))).clamp(eps, h);
+        // too segregated (M > M*): widen the band, and the reverse, by
+        // bisection (M falls as the band widens, up to the draws' noise);
+        // a bracket that has closed opens again around the last band
+        if m > c.m_star {
+            lo = band;
+        } else {
+            hi = band;
+        }
+        if hi - lo < 1e-9 * h {
+            (lo, hi) = ((band - 0.05 * h).max(eps), (band + 0.05 * h).min(h));
+        }
+        band = 0.5 * (lo + hi);
     }
     Err(ConstructError::Unreached {
         m_star: c.m_star,
