@@ -82,7 +82,7 @@ pub enum BenchCmd {
         checkpoint_every: Option<f64>,
     },
     /// The cost of rounded-cap rectangles against disks (issue #13): the
-    /// same 2D box of N particles on a lattice, settled under gravity, once
+    /// same 2D box of N particles on a lattice, settled under gravity (50 m/s²), once
     /// as disks (d ∈ [1, 2] mm) and once as the rcr inscribed in them
     /// (η = 0.7), at one Δt (the rcr's). Prints each rate
     /// (disks_particle_steps_per_s=, rcr_particle_steps_per_s=), contacts
@@ -96,7 +96,7 @@ pub enum BenchCmd {
         #[arg(long, default_value_t = 5000)]
         steps: u64,
         /// Untimed settling steps.
-        #[arg(long, default_value_t = 30000)]
+        #[arg(long, default_value_t = 80000)]
         settle_steps: u64,
     },
 }
@@ -308,7 +308,7 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
 fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
     use dem::contact::{Material, PairParams, PairTable, TangentialDamping};
     use dem::{Dim, Dim2, MassModel, ParticleInit, Plane, Shape, WorldConfig};
-    let (d_min, kn, density) = (1e-3, 1e6, 2500.0);
+    let (d_min, kn, density) = (1e-3, 1e7, 2500.0);
     let mut t = PairTable::new(1);
     t.set(
         0,
@@ -320,7 +320,9 @@ fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
     let m_min = density * Shape::rcr_area(1.4 * r0, 0.3 * r0);
     let cfg = WorldConfig::<Dim2> {
         dt: 0.1 * (m_min / kn).sqrt(),
-        gravity: Dim2::vec_from3([0.0, -9.81, 0.0]),
+        // a strong gravity settles the bed in fewer steps; what is timed
+        // is the settled bed's contacts
+        gravity: Dim2::vec_from3([0.0, -50.0, 0.0]),
         mass_model: MassModel::Disk { thickness: 1.0 },
         ..Default::default()
     };
@@ -330,7 +332,9 @@ fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
         poisson_ratio: 0.0,
     };
     let mut w = dem::World::new(cfg, t, vec![mat]);
-    let nx = ((n as f64).sqrt().ceil() as usize).max(1);
+    // four times wider than high: a short fall (the rcr's thin caps
+    // overlap by v√(m/k_n) on landing)
+    let nx = ((4.0 * n as f64).sqrt().ceil() as usize).max(1);
     let cell = 2.2 * d_min;
     let width = nx as f64 * cell;
     w.add_wall(

@@ -141,6 +141,9 @@ pub struct World<D: Dim> {
     /// is then the bounding radius, which the neighbour search uses).
     pub(crate) half: Vec<f64>,
     pub(crate) cap: Vec<f64>,
+    /// Shaped worlds: each particle's body axis at this force evaluation
+    /// (scratch, from `orient`, so the pair pass takes no sine per pair).
+    pub(crate) axis: Vec<D::V>,
     /// 1 where the particle touched another particle or a wall (overlap > 0)
     /// at some force evaluation since the flags were last cleared: set by the
     /// pair pass, read and cleared by observers (see [`World::take_touched`]).

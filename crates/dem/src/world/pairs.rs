@@ -266,9 +266,20 @@ impl<D: Dim> World<D> {
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
     ) -> Option<Hit<D>> {
+        // apart while the bounding circles are (most list pairs)
+        let d2 = (self.x[i] - self.x[j]).norm2();
+        let rs = self.r[i] + self.r[j];
+        if d2 >= rs * rs {
+            if *flags != 0 {
+                *flags = 0;
+                *hist = D::V::zero();
+                *hist2 = D::V::zero();
+            }
+            return None;
+        }
         let body = |k: usize| Body {
             center: self.x[k],
-            axis: D::body_axis(self.orient[k]),
+            axis: self.axis[k],
             half: self.half[k],
             cap: self.cap[k],
         };
@@ -467,6 +478,16 @@ impl<D: Dim> World<D> {
         if self.plan.blocks != blocks || self.plan.kb.is_empty() {
             self.plan = BlockPlan::new(&self.nl, n, blocks);
             self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
+        }
+        if SHAPED {
+            // the body axes of this evaluation, once per particle
+            let mut axis = std::mem::take(&mut self.axis);
+            axis.resize(n, D::V::zero());
+            axis.par_iter_mut()
+                .with_min_len(crate::neighbor::CHUNK)
+                .zip(&self.orient)
+                .for_each(|(a, &o)| *a = D::body_axis(o));
+            self.axis = axis;
         }
         let record = self.record;
         let mut hist = std::mem::take(&mut self.hist);

@@ -28,6 +28,7 @@ impl<D: Dim> World<D> {
             orient: vec![],
             half: vec![],
             cap: vec![],
+            axis: vec![],
             touched: vec![],
             x_ref: vec![],
             hist: vec![],
