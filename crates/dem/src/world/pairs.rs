@@ -284,6 +284,26 @@ impl<D: Dim> World<D> {
             cap: self.cap[k],
         };
         let (bi, bj) = (body(i), body(j));
+        // apart while a lower bound of the segments' distance exceeds the
+        // caps (thin rcr's bounding circles overlap a lot without touching):
+        // one segment's distance from the other's line is at least the
+        // centre's minus the half length times the sine between the axes
+        let caps = bi.cap + bj.cap;
+        let d = bj.center - bi.center;
+        let line_gap = |a: &Body<D::V>, b: &Body<D::V>, d: D::V| {
+            let perp = D::cross_vv(d, a.axis).norm2();
+            let sin = D::cross_vv(b.axis, a.axis).norm2().sqrt();
+            let reach = caps + b.half * sin;
+            perp > reach * reach
+        };
+        if line_gap(&bi, &bj, d) || line_gap(&bj, &bi, -d) {
+            if *flags != 0 {
+                *flags = 0;
+                *hist = D::V::zero();
+                *hist2 = D::V::zero();
+            }
+            return None;
+        }
         let points = segment_contacts::<D>(&bi, &bj, self.id[i] < self.id[j]);
         let (vi, vj, wi, wj) = (self.v[i], self.v[j], self.w[i], self.w[j]);
         let mstar = 1.0 / (self.inv_m[i] + self.inv_m[j]);
