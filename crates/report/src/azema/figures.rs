@@ -283,6 +283,46 @@ pub(super) fn anisotropy_figures(sum: &Sum) -> Vec<Block> {
             _ => vec![],
         }
     };
+    // the panels of one figure: the tensor method per group, the fits as
+    // points and C.4's reference, against α or (`against_m`) against M*
+    let panels_of = |which: &[usize], against_m: bool| -> Vec<Panel> {
+        which
+            .iter()
+            .map(|&k| {
+                let a = &ANIS[k];
+                let (mut s, fits, axis) = if against_m {
+                    (
+                        vs_m(sum, a.tensor, "tensor (A2), "),
+                        points(sum, &at_several, &|t| t.m_star, a.fit),
+                        "M*",
+                    )
+                } else {
+                    (
+                        vs_alpha(sum, a.tensor, "tensor (A2), "),
+                        points(sum, &everyone, &|t| t.alpha, a.fit),
+                        "α",
+                    )
+                };
+                s.push(Series::ours(
+                    "harmonic fits of (6), all tests",
+                    fits,
+                    Mark::Points,
+                ));
+                s.extend(if against_m {
+                    reference_m(a.name)
+                } else {
+                    reference_alpha(a.name)
+                });
+                Panel {
+                    title: format!("{} against {axis}", a.name),
+                    x_label: axis.into(),
+                    y_label: a.name.into(),
+                    series: s,
+                    ..Default::default()
+                }
+            })
+            .collect()
+    };
     let groups: [(&str, &str, &[usize], &str); 3] = [
         (
             "9",
@@ -305,26 +345,7 @@ pub(super) fn anisotropy_figures(sum: &Sum) -> Vec<Block> {
     ];
     let mut missing_m = false;
     for (fig, what, which, statement) in groups {
-        let panels = which
-            .iter()
-            .map(|&k| {
-                let a = &ANIS[k];
-                let mut s = vs_alpha(sum, a.tensor, "tensor (A2), ");
-                s.push(Series::ours(
-                    "harmonic fits of (6), all tests",
-                    points(sum, &everyone, &|t| t.alpha, a.fit),
-                    Mark::Points,
-                ));
-                s.extend(reference_alpha(a.name));
-                Panel {
-                    title: format!("{} against α", a.name),
-                    x_label: "α".into(),
-                    y_label: a.name.into(),
-                    series: s,
-                    ..Default::default()
-                }
-            })
-            .collect();
+        let panels = panels_of(which, false);
         out.push(Block::Figure(Figure {
             id: format!("azema_fig{fig}_alpha"),
             regenerates: format!("seed S3 Fig. {fig}: the {what} against α"),
@@ -335,26 +356,7 @@ pub(super) fn anisotropy_figures(sum: &Sum) -> Vec<Block> {
             missing_m = true;
             continue;
         }
-        let panels = which
-            .iter()
-            .map(|&k| {
-                let a = &ANIS[k];
-                let mut s = vs_m(sum, a.tensor, "tensor (A2), ");
-                s.push(Series::ours(
-                    "harmonic fits of (6), all tests",
-                    points(sum, &at_several, &|t| t.m_star, a.fit),
-                    Mark::Points,
-                ));
-                s.extend(reference_m(a.name));
-                Panel {
-                    title: format!("{} against M*", a.name),
-                    x_label: "M*".into(),
-                    y_label: a.name.into(),
-                    series: s,
-                    ..Default::default()
-                }
-            })
-            .collect();
+        let panels = panels_of(which, true);
         out.push(Block::Figure(Figure {
             id: format!("azema_fig{fig}_mstar"),
             regenerates: format!("seed S3 Fig. {fig}: the {what} against M*"),
