@@ -377,6 +377,33 @@ impl<D: Dim> World<D> {
     /// ends of elongated particles, then mesh features), so the sum is the
     /// same for any thread count.
     pub fn wall_load(&self, wi: usize) -> WallLoad<D> {
+        self.wall_load_with(wi, self.particle_extent())
+    }
+
+    /// The extent of all particles along each axis (an elongated
+    /// particle's own, not its bounding circle's).
+    fn particle_extent(&self) -> [f64; 3] {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        let shaped = self.shaped();
+        for (k, x) in self.x.iter().enumerate() {
+            let axis = (shaped && self.half[k] > 0.0).then(|| D::body_axis(self.orient[k]));
+            for a in 0..D::D {
+                let reach = match axis {
+                    Some(t) => t.get(a).abs() * self.half[k] + self.cap[k],
+                    None => self.r[k],
+                };
+                lo[a] = lo[a].min(x.get(a) - reach);
+                hi[a] = hi[a].max(x.get(a) + reach);
+            }
+        }
+        let mut extent = [0.0; 3];
+        for a in 0..D::D {
+            extent[a] = (hi[a] - lo[a]).max(0.0);
+        }
+        extent
+    }
+
+    fn wall_load_with(&self, wi: usize, extent: [f64; 3]) -> WallLoad<D> {
         let nw = self.walls.len();
         let mut load = WallLoad::<D>::default();
         let ws = self.wall_species[wi] as usize;
@@ -401,31 +428,20 @@ impl<D: Dim> World<D> {
                 }
             }
         }
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for (k, x) in self.x.iter().enumerate() {
-            // an elongated particle's own extent, not its bounding circle
-            let axis = D::body_axis(self.orient[k]);
-            for a in 0..D::D {
-                let reach = if self.shaped() && self.half[k] > 0.0 {
-                    axis.get(a).abs() * self.half[k] + self.cap[k]
-                } else {
-                    self.r[k]
-                };
-                lo[a] = lo[a].min(x.get(a) - reach);
-                hi[a] = hi[a].max(x.get(a) + reach);
-            }
-        }
-        for a in 0..D::D {
-            load.extent[a] = (hi[a] - lo[a]).max(0.0);
-        }
+        load.extent = extent;
         load
     }
 
     /// Hand every servo wall its load ([`crate::Wall::wants_load`]).
     pub(super) fn load_walls(&mut self) {
+        if !self.walls.iter().any(|w| w.wants_load()) {
+            return;
+        }
+        // one pass over the particles for the extent, whatever the walls
+        let extent = self.particle_extent();
         for wi in 0..self.walls.len() {
             if self.walls[wi].wants_load() {
-                let load = self.wall_load(wi);
+                let load = self.wall_load_with(wi, extent);
                 self.walls[wi].set_load(load);
             }
         }
