@@ -237,8 +237,14 @@ pub enum WallControl {
     /// error; `retreat` (1/s) is a feed-forward strain rate at which the
     /// wall backs away, in proportion to the particles' extent along the
     /// normal (a biaxial test's volume-keeping estimate of the lateral
-    /// wall's motion, which the integral term then corrects). Capped at
-    /// `max_speed`; at `max_speed` towards the particles when untouched.
+    /// wall's motion, which the integral term then corrects). The
+    /// correction (proportional and integral) is capped at `max_speed` and
+    /// the feed-forward comes on top of it: a lateral wall that must back
+    /// away at the test's rate keeps its whole correction range (capping
+    /// the sum pinned a biaxial test's wall at its volume-keeping speed
+    /// whenever that speed reached the cap, and a dilating packing was
+    /// squeezed to many times σ₀). At `max_speed` towards the particles
+    /// when untouched.
     Stress {
         stress: f64,
         response: f64,
@@ -359,7 +365,7 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
                     self.drift = (self.drift + p * self.dt / (integral * response))
                         .clamp(-max_speed, max_speed);
                 }
-                (feed + self.drift + p).clamp(-max_speed, max_speed)
+                feed + (self.drift + p).clamp(-max_speed, max_speed)
             };
         }
     }
@@ -538,5 +544,40 @@ mod tests {
             .rotating([0.0, 0.0, 1.0], 2.0);
         let v2 = c2.velocity_at(Vector2::new(0.0, -1.0));
         assert!((v2 - Vector2::new(2.0, 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn a_stress_servo_caps_its_correction_not_its_feed_forward() {
+        // the right wall of a box of extent 2 × 1 m: σ = 10 N/m on the
+        // 1 m span, K τ = 4 N s/m, feed-forward 1/s × 2 m = 2 m/s backing
+        // away, twice the cap of 1 m/s
+        let control = WallControl::Stress {
+            stress: 10.0,
+            response: 0.5,
+            integral: 0.0,
+            retreat: 1.0,
+            max_speed: 1.0,
+        };
+        let mut w =
+            ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
+                .unwrap();
+        let mut speed_at = |load: f64, contacts: u32| {
+            w.set_load(WallLoad {
+                force: Vector2::new(-load, 0.0),
+                contacts,
+                stiffness: 8.0,
+                extent: [2.0, 1.0, 0.0],
+            });
+            w.speed
+        };
+        // on target: the feed-forward alone, though beyond the cap
+        assert_eq!(speed_at(10.0, 3), -2.0);
+        // 2 N under: (10 − 8)/4 = 0.5 m/s of correction towards the packing
+        assert_eq!(speed_at(8.0, 3), -1.5);
+        // far over or under: the correction at its cap, on top of the feed
+        assert_eq!(speed_at(1e3, 3), -3.0);
+        assert_eq!(speed_at(0.0, 3), -1.0);
+        // untouched: towards the particles at the cap
+        assert_eq!(speed_at(0.0, 0), 1.0);
     }
 }
