@@ -24,7 +24,7 @@ use crate::world::World;
 use thiserror::Error;
 
 /// Version of the checkpoint encoding; bump it whenever the layout changes.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// A checkpoint that cannot be used.
 #[derive(Debug, Error)]

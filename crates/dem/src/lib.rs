@@ -36,7 +36,7 @@ pub mod world;
 pub use contact::{ContactOptions, LawKind, Material, PairParams, PairTable, TangentialDamping};
 pub use domain::{CellControl, Domain, EnergyLedger, PeriodicCell};
 pub use error::DemError;
-pub use math::{Dim, Dim2, Dim3, Vector};
+pub use math::{Dim, Dim2, Dim3, Rot2, Vector};
 pub use mesh::{MeshError, MeshWall, TriangleMesh};
 pub use shape::Shape;
 pub use wall::{

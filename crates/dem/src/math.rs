@@ -60,6 +60,12 @@ impl Vector for f64 {
     fn dot(self, other: Self) -> f64 {
         self * other
     }
+    /// |x|: the same number as √(x·x) (the square root of a correctly
+    /// rounded square is exact), without the root.
+    #[inline(always)]
+    fn norm(self) -> f64 {
+        self.abs()
+    }
     #[inline(always)]
     fn get(self, _k: usize) -> f64 {
         self
@@ -135,18 +141,26 @@ pub trait Dim: Copy + Send + Sync + Debug + Default + 'static {
     fn vec_from3(c: [f64; 3]) -> Self::V {
         Self::V::from_fn(|k| c[k])
     }
-    /// A particle's orientation: an angle (rad) in 2D; nothing yet in 3D,
-    /// where only round particles exist (room for a unit quaternion).
+    /// A particle's orientation: a unit complex number ([`Rot2`]) in 2D;
+    /// nothing yet in 3D, where only round particles exist (room for a unit
+    /// quaternion). `Default` is the identity.
     type Orient: Copy + Send + Sync + Debug + Default + PartialEq + 'static;
+    /// How many numbers an orientation stores (a checkpoint keeps them
+    /// exactly).
+    const ORIENT_DOFS: usize;
     /// The orientation after turning at `w` for `dt`.
     fn turn(o: Self::Orient, w: Self::A, dt: f64) -> Self::Orient;
     /// The body's long axis (its x axis) in the world frame.
     fn body_axis(o: Self::Orient) -> Self::V;
-    /// The orientation as an angle about z (0 in 3D), for output.
+    /// The orientation as an angle about z in (−π, π] (0 in 3D), for output.
     fn orient_angle(o: Self::Orient) -> f64;
     /// The orientation of angle `a` about z (`None` where the dimension
     /// has no orientation yet: 3D).
     fn orient_from_angle(a: f64) -> Option<Self::Orient>;
+    /// Append the orientation's `ORIENT_DOFS` numbers to `out`.
+    fn orient_dofs(o: Self::Orient, out: &mut Vec<f64>);
+    /// The orientation of `ORIENT_DOFS` numbers written by `orient_dofs`.
+    fn orient_from_dofs(c: &[f64]) -> Self::Orient;
     /// A triangle-mesh wall in this dimension (3D only; `None` in 2D).
     fn mesh_wall(m: crate::mesh::MeshWall) -> Option<Box<dyn crate::wall::Wall<Self>>>;
 }
@@ -156,25 +170,92 @@ pub struct Dim2;
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
 pub struct Dim3;
 
+/// A 2D orientation as the unit complex number cos θ + i sin θ: the body
+/// axis is read off without a sine (the pair pass needs it for every
+/// shaped particle at every step), and a turn is one complex product, as a
+/// unit quaternion will be in 3D.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Rot2 {
+    pub cos: f64,
+    pub sin: f64,
+}
+
+impl Default for Rot2 {
+    fn default() -> Self {
+        Rot2 { cos: 1.0, sin: 0.0 }
+    }
+}
+
+impl Rot2 {
+    pub fn from_angle(a: f64) -> Rot2 {
+        let (sin, cos) = a.sin_cos();
+        Rot2 { cos, sin }
+    }
+    /// This orientation turned by the angle `a`, renormalised. A step's
+    /// turn is small: below 0.05 rad its cosine and sine are their Taylor
+    /// series to the ninth order (truncation below 10⁻¹⁸ relative), above
+    /// the library's.
+    #[inline(always)]
+    pub fn turned(self, a: f64) -> Rot2 {
+        let (c, s) = if a.abs() < 0.05 {
+            let a2 = a * a;
+            (
+                1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (1.0 / 40320.0)))),
+                a * (1.0
+                    - a2 * (1.0 / 6.0
+                        - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (1.0 / 362880.0))))),
+            )
+        } else {
+            large_turn(a)
+        };
+        let (x, y) = (self.cos * c - self.sin * s, self.sin * c + self.cos * s);
+        // one Newton step towards |z| = 1 keeps the rounding from drifting
+        let k = 1.5 - 0.5 * (x * x + y * y);
+        Rot2 {
+            cos: x * k,
+            sin: y * k,
+        }
+    }
+}
+
+/// cos and sin of a large turn, out of line: inline, the compiler may
+/// evaluate the library's sine for every turn and select (the intrinsics
+/// are speculatable), which costs more than the whole series.
+#[cold]
+#[inline(never)]
+fn large_turn(a: f64) -> (f64, f64) {
+    let (s, c) = a.sin_cos();
+    (c, s)
+}
+
 impl Dim for Dim2 {
     const D: usize = 2;
     type V = Vector2<f64>;
     type A = f64;
-    type Orient = f64;
+    type Orient = Rot2;
+    const ORIENT_DOFS: usize = 2;
     #[inline(always)]
-    fn turn(o: f64, w: f64, dt: f64) -> f64 {
-        o + w * dt
+    fn turn(o: Rot2, w: f64, dt: f64) -> Rot2 {
+        o.turned(w * dt)
     }
     #[inline(always)]
-    fn body_axis(o: f64) -> Vector2<f64> {
-        let (s, c) = o.sin_cos();
-        Vector2::new(c, s)
+    fn body_axis(o: Rot2) -> Vector2<f64> {
+        Vector2::new(o.cos, o.sin)
     }
-    fn orient_angle(o: f64) -> f64 {
-        o
+    fn orient_angle(o: Rot2) -> f64 {
+        o.sin.atan2(o.cos)
     }
-    fn orient_from_angle(a: f64) -> Option<f64> {
-        Some(a)
+    fn orient_from_angle(a: f64) -> Option<Rot2> {
+        Some(Rot2::from_angle(a))
+    }
+    fn orient_dofs(o: Rot2, out: &mut Vec<f64>) {
+        out.extend_from_slice(&[o.cos, o.sin]);
+    }
+    fn orient_from_dofs(c: &[f64]) -> Rot2 {
+        Rot2 {
+            cos: c[0],
+            sin: c[1],
+        }
     }
     #[inline(always)]
     fn cross_av(w: f64, v: Vector2<f64>) -> Vector2<f64> {
@@ -198,8 +279,11 @@ impl Dim for Dim3 {
     type V = Vector3<f64>;
     type A = Vector3<f64>;
     type Orient = ();
+    const ORIENT_DOFS: usize = 0;
     #[inline(always)]
     fn turn(_o: (), _w: Vector3<f64>, _dt: f64) {}
+    fn orient_dofs(_o: (), _out: &mut Vec<f64>) {}
+    fn orient_from_dofs(_c: &[f64]) {}
     #[inline(always)]
     fn body_axis(_o: ()) -> Vector3<f64> {
         Vector3::x()

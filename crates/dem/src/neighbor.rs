@@ -239,6 +239,20 @@ impl VerletList {
         grid: &CellGrid,
         image: impl Fn(D::V) -> D::V + Sync,
     ) -> VerletList {
+        Self::build_filtered::<D>(x, r, skin, grid, image, |_, _| true)
+    }
+
+    /// As [`VerletList::build_with`], keeping of the pairs within the
+    /// bounding cutoff only those that `keep(i, j)` accepts (elongated
+    /// shapes: those whose cores lie within the skin of touching).
+    pub fn build_filtered<D: Dim>(
+        x: &[D::V],
+        r: &[f64],
+        skin: f64,
+        grid: &CellGrid,
+        image: impl Fn(D::V) -> D::V + Sync,
+        keep: impl Fn(usize, usize) -> bool + Sync,
+    ) -> VerletList {
         let n = x.len();
         let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -280,7 +294,7 @@ impl VerletList {
                             continue;
                         }
                         let cut = ri + c.r;
-                        if image(xi - c.x).norm2() < cut * cut {
+                        if image(xi - c.x).norm2() < cut * cut && keep(i, c.j as usize) {
                             js.push(c.j);
                         }
                     }

@@ -137,7 +137,18 @@ fn point_on_segment<D: Dim>(p: D::V, ci: f64, j: &Body<D::V>) -> Option<ContactP
     })
 }
 
-/// Closest points of segments i and j: (s on i, u on j).
+/// Squared distance between the core segments of i and j (the exact
+/// minimum: [`closest_params`] ends on it).
+#[inline]
+pub fn segment_distance2<V: Vector>(i: &Body<V>, j: &Body<V>) -> f64 {
+    let (s, u) = closest_params(i, j);
+    ((i.center + i.axis * s) - (j.center + j.axis * u)).norm2()
+}
+
+/// Closest points of segments i and j: (s on i, u on j). Ericson's
+/// clamped solution (Real-Time Collision Detection, §5.1.9), then one more
+/// round of each parameter's own optimum given the other: steps of
+/// coordinate descent on a convex function, which cannot leave its minimum.
 fn closest_params<V: Vector>(i: &Body<V>, j: &Body<V>) -> (f64, f64) {
     let r = i.center - j.center;
     let b = i.axis.dot(j.axis);
@@ -158,6 +169,7 @@ fn closest_params<V: Vector>(i: &Body<V>, j: &Body<V>) -> (f64, f64) {
 /// The contact points of bodies i and j, ordered in a two-point contact by
 /// their position along the axis of `order_by` (the body with the smaller
 /// id, so the order does not depend on which of the two is i).
+#[inline(always)]
 pub fn segment_contacts<D: Dim>(
     i: &Body<D::V>,
     j: &Body<D::V>,
@@ -204,7 +216,7 @@ mod tests {
     fn body(x: f64, y: f64, angle: f64, half: f64, cap: f64) -> Body<Vector2<f64>> {
         Body {
             center: Vector2::new(x, y),
-            axis: Dim2::body_axis(angle),
+            axis: Dim2::body_axis(crate::math::Rot2::from_angle(angle)),
             half,
             cap,
         }
@@ -282,6 +294,50 @@ mod tests {
         assert!((end.y - 0.15).abs() < 1e-12);
         assert!((p.delta - 0.05).abs() < 1e-12, "{}", p.delta);
         assert!((p.normal - Vector2::new(0.0, 1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn segment_distance_is_the_minimum_over_both_segments() {
+        // against a fine sampling of both segments (the sampled minimum is
+        // at most a grid step above the true one, never below it)
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let steps = 400;
+        for case in 0..300 {
+            let half = |r: f64| if case % 7 == 0 { 0.0 } else { 0.2 + r };
+            // every tenth pair (anti)parallel, the degenerate case
+            let ai = std::f64::consts::PI * rnd();
+            let aj = if case % 10 == 0 {
+                ai + std::f64::consts::PI * (case % 20 == 0) as u8 as f64
+            } else {
+                std::f64::consts::PI * rnd()
+            };
+            let a = body(0.0, 0.0, ai, half(rnd()), 0.1);
+            let b = body(2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, aj, half(rnd()), 0.1);
+            let d = segment_distance2(&a, &b).sqrt();
+            let mut best = f64::INFINITY;
+            for p in 0..=steps {
+                let pa = a.center + a.axis * (a.half * (2.0 * p as f64 / steps as f64 - 1.0));
+                for q in 0..=steps {
+                    let pb = b.center + b.axis * (b.half * (2.0 * q as f64 / steps as f64 - 1.0));
+                    best = best.min((pa - pb).norm());
+                }
+            }
+            let grid = (a.half + b.half) / steps as f64;
+            assert!(
+                d <= best + 1e-12,
+                "case {case}: {d} above the sampled {best}"
+            );
+            assert!(
+                d >= best - grid - 1e-12,
+                "case {case}: {d} below the sampled {best}"
+            );
+        }
     }
 
     #[test]

@@ -4,11 +4,11 @@
 //! bitwise determinism across threads and a checkpoint, and a static
 //! packing whose contact stress equals the servo walls' stress.
 
-use dem::Shape;
 use dem::contact::{ContactOptions, Material, PairParams, PairTable, TangentialDamping};
 use dem::math::{Dim, Dim2};
 use dem::wall::{ControlledPlane, Plane, WallControl};
 use dem::world::{MassModel, ParticleInit, World, WorldConfig};
+use dem::{Rot2, Shape};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -72,8 +72,12 @@ fn an_rcr_on_a_flat_wall_rests_on_two_contacts_without_torque() {
     let mut w = world(dt, 9.81, 0.3, 0.5);
     w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
     // lying almost flat, just above the wall
-    w.add_shaped_particle(init(1, v2(0.0, 0.0035), v2(0.0, 0.0), 0.0), RCR, 0.01)
-        .unwrap();
+    w.add_shaped_particle(
+        init(1, v2(0.0, 0.0035), v2(0.0, 0.0), 0.0),
+        RCR,
+        Rot2::from_angle(0.01),
+    )
+    .unwrap();
     for _ in 0..200_000 {
         w.step().unwrap();
     }
@@ -108,10 +112,14 @@ fn an_rcr_standing_on_its_cap_tips_over_towards_its_lean() {
     w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
     // the axis 0.1 rad from vertical, leaning towards +x, on its lower cap
     let theta = 0.5 * PI - 0.1;
-    let axis = Dim2::body_axis(theta);
+    let axis = Dim2::body_axis(Rot2::from_angle(theta));
     let centre = v2(0.0, 0.003) + axis * 0.007;
-    w.add_shaped_particle(init(1, centre, v2(0.0, 0.0), 0.0), RCR, theta)
-        .unwrap();
+    w.add_shaped_particle(
+        init(1, centre, v2(0.0, 0.0), 0.0),
+        RCR,
+        Rot2::from_angle(theta),
+    )
+    .unwrap();
     let mut early = None;
     for s in 0..400_000 {
         w.step().unwrap();
@@ -134,12 +142,16 @@ fn an_rcr_standing_on_its_cap_tips_over_towards_its_lean() {
 fn side_side_contact_gives_the_analytic_forces_and_torques() {
     let mut w = world(1e-6, 0.0, 1.0, 0.5);
     let (h, cap, delta, s) = (0.007, 0.003, 1e-4, 0.004);
-    w.add_shaped_particle(init(1, v2(0.0, 0.0), v2(0.0, 0.0), 0.0), RCR, 0.0)
-        .unwrap();
+    w.add_shaped_particle(
+        init(1, v2(0.0, 0.0), v2(0.0, 0.0), 0.0),
+        RCR,
+        Rot2::default(),
+    )
+    .unwrap();
     w.add_shaped_particle(
         init(2, v2(s, -(2.0 * cap - delta)), v2(0.0, 0.0), 0.0),
         RCR,
-        0.0,
+        Rot2::default(),
     )
     .unwrap();
     w.prepare().unwrap();
@@ -174,8 +186,12 @@ fn gas(w: &mut World<Dim2>, seed: u64) {
             let v = v2(rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.4;
             let spin = 40.0 * (rng.uniform() - 0.5);
             if id % 2 == 0 {
-                w.add_shaped_particle(init(id, x, v, spin), RCR, PI * rng.uniform())
-                    .unwrap();
+                w.add_shaped_particle(
+                    init(id, x, v, spin),
+                    RCR,
+                    Rot2::from_angle(PI * rng.uniform()),
+                )
+                .unwrap();
             } else {
                 w.add_particle(ParticleInit {
                     radius: 0.006,
@@ -302,8 +318,12 @@ fn a_static_mixed_packing_carries_the_servo_walls_stress() {
             id += 1;
             let x = v2(0.01 + 0.02 * a as f64, 0.01 + 0.02 * b as f64);
             if rng.uniform() < 0.5 {
-                w.add_shaped_particle(init(id, x, v2(0.0, 0.0), 0.0), RCR, PI * rng.uniform())
-                    .unwrap();
+                w.add_shaped_particle(
+                    init(id, x, v2(0.0, 0.0), 0.0),
+                    RCR,
+                    Rot2::from_angle(PI * rng.uniform()),
+                )
+                .unwrap();
             } else {
                 w.add_particle(ParticleInit {
                     radius: 0.006 + 0.003 * rng.uniform(),
@@ -315,14 +335,28 @@ fn a_static_mixed_packing_carries_the_servo_walls_stress() {
     for _ in 0..300_000 {
         w.step().unwrap();
     }
-    // static: E_kin below 10⁻⁶ N σ₀ d² (d = 2 cm; the servos keep a
-    // residual jitter of that size)
+    // static: the translational E_kin below 10⁻⁶ N σ₀ d² (d = 2 cm; the
+    // servos keep a residual jitter of that size), and no particle that
+    // carries a contact moving or turning its tip faster than an rcr
+    // holding all of that energy would. A rattler without contacts may
+    // keep spinning for ever (nothing damps a free spin) and carries no
+    // stress: it is not counted.
     let still = 1e-6 * 100.0 * sigma * 0.02 * 0.02;
     assert!(
-        w.kinetic_energy() < still,
+        w.translational_energy() < still,
         "not static: {}",
-        w.kinetic_energy()
+        w.translational_energy()
     );
+    let v_still = (2.0 * still / m).sqrt();
+    let counts = w.contact_counts();
+    for (p, &c) in w.particles().iter().zip(&counts) {
+        let tip = p.omega[2].abs() * p.radius;
+        assert!(
+            c == 0 || tip.max(p.velocity[0].hypot(p.velocity[1])) < v_still,
+            "particle {} with {c} contacts moves: tip {tip:e} m/s",
+            p.id
+        );
+    }
     let (right, top) = (
         w.walls()[2].plane().unwrap().0,
         w.walls()[3].plane().unwrap().0,
@@ -361,4 +395,76 @@ fn a_static_mixed_packing_carries_the_servo_walls_stress() {
             "contact {contact} vs wall {wall}"
         );
     }
+}
+
+#[test]
+fn the_shape_aware_list_keeps_every_touching_pair_of_spinning_rcr() {
+    // a dense gas spinning fast: the tips sweep the skin in tens of
+    // steps while the centres take hundreds, so a list that counted only
+    // the centres' moves would miss pairs. Every pair that overlaps by
+    // brute force over all pairs must be a contact of the pair pass.
+    let m = rcr_mass();
+    let mut w = world(0.01 * (m / KN).sqrt(), 0.0, 1.0, 0.0);
+    let mut rng = dem::rng::Rng::new(3);
+    let mut id = 0;
+    for a in 0..12 {
+        for b in 0..12 {
+            id += 1;
+            let x = v2(0.0205 * a as f64, 0.0205 * b as f64);
+            let v = v2(rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.04;
+            let spin = 100.0 * (rng.uniform() - 0.5);
+            w.add_shaped_particle(
+                init(id, x, v, spin),
+                RCR,
+                Rot2::from_angle(PI * rng.uniform()),
+            )
+            .unwrap();
+        }
+    }
+    w.prepare().unwrap();
+    let (mut checked, mut touching) = (0, 0);
+    for step in 0..8000 {
+        w.step().unwrap();
+        if step % 2 != 0 {
+            continue;
+        }
+        let ps = w.particles();
+        let body = |p: &dem::world::ParticleState| dem::shape::Body {
+            center: v2(p.position[0], p.position[1]),
+            axis: v2(p.angle.cos(), p.angle.sin()),
+            half: p.shape.half_length(),
+            cap: p.shape.cap_radius(p.radius),
+        };
+        let contacts: std::collections::BTreeSet<(u64, u64)> = w
+            .contacts()
+            .iter()
+            .filter_map(|c| c.j.map(|j| (c.i.min(j), c.i.max(j))))
+            .collect();
+        for a in 0..ps.len() {
+            for b in a + 1..ps.len() {
+                let cps = dem::shape::segment_contacts::<Dim2>(&body(&ps[a]), &body(&ps[b]), true);
+                let deepest = cps
+                    .points
+                    .iter()
+                    .flatten()
+                    .map(|c| c.delta)
+                    .fold(0.0, f64::max);
+                if deepest > 1e-6 * 0.003 {
+                    touching += 1;
+                    assert!(
+                        contacts.contains(&(ps[a].id.min(ps[b].id), ps[a].id.max(ps[b].id))),
+                        "step {step}: particles {} and {} overlap by {deepest:e} m, not in contact",
+                        ps[a].id,
+                        ps[b].id
+                    );
+                }
+            }
+        }
+        checked += 1;
+    }
+    assert!(
+        checked == 4000 && touching > 1000,
+        "{checked} checks, {touching} touching pairs seen"
+    );
+    eprintln!("{touching} touching, {} rebuilds", w.rebuilds());
 }

@@ -98,6 +98,11 @@ pub enum BenchCmd {
         /// Untimed settling steps.
         #[arg(long, default_value_t = 80000)]
         settle_steps: u64,
+        /// Settle both beds anew instead of reading them from
+        /// target/repro-bench/ (where a settled bed is kept as a world
+        /// checkpoint, so that successive builds time the same bed).
+        #[arg(long)]
+        no_cache: bool,
     },
 }
 
@@ -140,6 +145,7 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             particles,
             steps,
             settle_steps,
+            no_cache,
         } => {
             let mut b = rayon::ThreadPoolBuilder::new();
             if let Some(t) = threads {
@@ -155,7 +161,7 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
             }
             let pool = b.build().context("thread pool")?;
             let nthreads = pool.current_num_threads();
-            pool.install(|| shapes(nthreads, particles, steps, settle_steps))
+            pool.install(|| shapes(nthreads, particles, steps, settle_steps, no_cache))
         }
         BenchCmd::Drum {
             threads,
@@ -361,9 +367,17 @@ fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
     let mut rng = dem::rng::Rng::new(1);
     for k in 0..n {
         let d = d_min / (1.0 - 0.5 * rng.uniform());
+        // each particle jittered inside its lattice cell: without it the
+        // disks fall in exact columns and stack one on another (a bed of
+        // columns, two contacts a disk), not a packing
+        let slack = 0.5 * (cell - d);
+        let (jx, jy) = (
+            slack * (2.0 * rng.uniform() - 1.0),
+            slack * (2.0 * rng.uniform() - 1.0),
+        );
         let x = [
-            cell * ((k % nx) as f64 + 0.5),
-            cell * ((k / nx) as f64 + 0.5),
+            cell * ((k % nx) as f64 + 0.5) + jx,
+            cell * ((k / nx) as f64 + 0.5) + jy,
             0.0,
         ];
         let angle = std::f64::consts::PI * rng.uniform();
@@ -382,7 +396,7 @@ fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
                 length: 1.4 * r,
                 cap_radius: 0.3 * r,
             };
-            w.add_shaped_particle(p, shape, angle)?;
+            w.add_shaped_particle(p, shape, dem::Rot2::from_angle(angle))?;
         } else {
             w.add_particle(p);
         }
@@ -390,19 +404,46 @@ fn shape_box(n: usize, rcr: bool) -> Result<dem::World<dem::Dim2>> {
     Ok(w)
 }
 
-fn shapes(threads: usize, n: usize, steps: u64, settle: u64) -> Result<i32> {
+fn shapes(threads: usize, n: usize, steps: u64, settle: u64, no_cache: bool) -> Result<i32> {
     let mut rates = vec![];
     for (name, rcr) in [("disks", false), ("rcr", true)] {
         let mut w = shape_box(n, rcr)?;
         w.set_record_contacts(false);
-        Driver::new().run(&mut w, Some(settle))?;
+        // the settled bed as a full world checkpoint, as for the drum: a
+        // cached run and one that settles the bed go through the same bytes
+        let cache = std::path::PathBuf::from(format!(
+            "target/repro-bench/shapes-jittered-{name}-n{n}-settle{settle}.world"
+        ));
+        let cached = (!no_cache)
+            .then(|| std::fs::read(&cache).ok())
+            .flatten()
+            .and_then(|bytes| match w.restore_state(&bytes) {
+                Ok(()) => Some(()),
+                Err(e) => {
+                    eprintln!(
+                        "note: {} is not usable ({e}): settling the bed again",
+                        cache.display()
+                    );
+                    None
+                }
+            });
+        if cached.is_none() {
+            w = shape_box(n, rcr)?;
+            w.set_record_contacts(false);
+            Driver::new().run(&mut w, Some(settle))?;
+            if !no_cache {
+                store::write_atomic(&cache, &w.save_state())?;
+            }
+        }
+        let rebuilds0 = w.rebuilds();
         let t0 = Instant::now();
         Driver::new().run(&mut w, Some(steps))?;
         let wall = t0.elapsed().as_secs_f64();
+        let rebuilds = w.rebuilds() - rebuilds0;
         let rate = (n as u64 * steps) as f64 / wall;
         let z = w.contact_counts().iter().map(|&c| c as f64).sum::<f64>() / n as f64;
         println!(
-            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={}",
+            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={} rebuilds={rebuilds}",
             w.dt(),
             w.list_stats().0
         );

@@ -144,6 +144,9 @@ pub struct World<D: Dim> {
     /// Shaped worlds: each particle's body axis at this force evaluation
     /// (scratch, from `orient`, so the pair pass takes no sine per pair).
     pub(crate) axis: Vec<D::V>,
+    /// Shaped worlds: each orientation at the last list build (a turn moves
+    /// an elongated particle's tips: the rebuild criterion counts it).
+    pub(crate) orient_ref: Vec<D::Orient>,
     /// 1 where the particle touched another particle or a wall (overlap > 0)
     /// at some force evaluation since the flags were last cleared: set by the
     /// pair pass, read and cleared by observers (see [`World::take_touched`]).

@@ -4,6 +4,7 @@
 use super::{BlockPlan, PairEnergy, World};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CHUNK, CellGrid, VerletList};
+use crate::shape::{Body, segment_distance2};
 use rayon::prelude::*;
 
 impl<D: Dim> World<D> {
@@ -48,10 +49,37 @@ impl<D: Dim> World<D> {
         }
     }
 
-    /// The Verlet list of positions `x` binned in `grid`.
+    /// The Verlet list of positions `x` binned in `grid`. In a shaped world
+    /// a pair with an elongated particle is listed only while the cores are
+    /// within the caps plus the skin: an rcr fills a third of its bounding
+    /// circle, and the bounding circles alone would list five times the
+    /// pairs (BENCHMARKS.md). (Shaped worlds are open: no periodic image.)
     pub(super) fn list_of(&self, x: &[D::V], skin: f64, grid: &CellGrid) -> VerletList {
         match &self.cell {
             Some(c) => VerletList::build_with::<D>(x, &self.r, skin, grid, |d| c.image::<D>(d)),
+            None if self.shaped() => {
+                let axis: Vec<D::V> = self.orient.iter().map(|&o| D::body_axis(o)).collect();
+                let body = |k: usize| Body {
+                    center: x[k],
+                    axis: axis[k],
+                    half: self.half[k],
+                    cap: self.cap[k],
+                };
+                VerletList::build_filtered::<D>(
+                    x,
+                    &self.r,
+                    skin,
+                    grid,
+                    |d| d,
+                    |i, j| {
+                        if self.half[i] == 0.0 && self.half[j] == 0.0 {
+                            return true;
+                        }
+                        let reach = self.cap[i] + self.cap[j] + skin;
+                        segment_distance2(&body(i), &body(j)) < reach * reach
+                    },
+                )
+            }
             None => VerletList::build::<D>(x, &self.r, skin, grid),
         }
     }
@@ -81,6 +109,7 @@ impl<D: Dim> World<D> {
         if self.shaped() {
             take(&mut self.half, sel);
             take(&mut self.cap, sel);
+            take(&mut self.orient_ref, sel);
             if nw > 0 {
                 let old = &self.wall_slots2;
                 self.wall_slots2 = sel
@@ -241,6 +270,9 @@ impl<D: Dim> World<D> {
         self.pflags = flags;
         self.nl = nl;
         self.x_ref.clone_from(&self.x);
+        if shaped {
+            self.orient_ref.clone_from(&self.orient);
+        }
         self.wall_candidates();
         self.rebuilds += 1;
         self.need_rebuild = false;

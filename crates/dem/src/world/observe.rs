@@ -514,12 +514,12 @@ impl<D: Dim> World<D> {
         })
     }
 
-    /// Bytes of the state (id, x, v, ω per particle, and the orientation
-    /// where the dimension has one, in id order; little endian): what
+    /// Bytes of the state (id, x, v, ω per particle, and the orientation's
+    /// numbers where the dimension has one, in id order; little endian): what
     /// `state_hash` hashes.
     pub fn state_bytes(&self) -> Vec<u8> {
         let mut b = Vec::with_capacity(self.len() * 88);
-        let oriented = std::mem::size_of::<D::Orient>() > 0;
+        let mut dofs = Vec::with_capacity(D::ORIENT_DOFS);
         for k in self.by_id() {
             b.extend_from_slice(&self.id[k].to_le_bytes());
             for c in self.x[k]
@@ -530,8 +530,10 @@ impl<D: Dim> World<D> {
             {
                 b.extend_from_slice(&c.to_le_bytes());
             }
-            if oriented {
-                b.extend_from_slice(&D::orient_angle(self.orient[k]).to_le_bytes());
+            dofs.clear();
+            D::orient_dofs(self.orient[k], &mut dofs);
+            for c in &dofs {
+                b.extend_from_slice(&c.to_le_bytes());
             }
         }
         b

@@ -256,7 +256,7 @@ impl<D: Dim> World<D> {
     /// spring (`hist` the first, `hist2` the second) and the force law at
     /// its point; normal forces off the centre line make torques. Open
     /// worlds only (a shaped particle in a periodic cell is refused).
-    #[inline(never)]
+    #[inline(always)]
     fn shaped_kernel<const HERTZ: bool>(
         &self,
         i: usize,
@@ -290,13 +290,13 @@ impl<D: Dim> World<D> {
         // centre's minus the half length times the sine between the axes
         let caps = bi.cap + bj.cap;
         let d = bj.center - bi.center;
-        let line_gap = |a: &Body<D::V>, b: &Body<D::V>, d: D::V| {
+        let sin = D::cross_vv(bj.axis, bi.axis).norm();
+        let line_gap = |a: &Body<D::V>, b: &Body<D::V>| {
             let perp = D::cross_vv(d, a.axis).norm2();
-            let sin = D::cross_vv(b.axis, a.axis).norm2().sqrt();
             let reach = caps + b.half * sin;
             perp > reach * reach
         };
-        if line_gap(&bi, &bj, d) || line_gap(&bj, &bi, -d) {
+        if line_gap(&bi, &bj) || line_gap(&bj, &bi) {
             if *flags != 0 {
                 *flags = 0;
                 *hist = D::V::zero();

@@ -29,6 +29,7 @@ impl<D: Dim> World<D> {
             half: vec![],
             cap: vec![],
             axis: vec![],
+            orient_ref: vec![],
             touched: vec![],
             x_ref: vec![],
             hist: vec![],
@@ -174,6 +175,7 @@ impl<D: Dim> World<D> {
         if self.shaped() {
             self.half.push(0.0);
             self.cap.push(p.radius);
+            self.orient_ref.push(D::Orient::default());
         }
     }
 
@@ -192,6 +194,9 @@ impl<D: Dim> World<D> {
             self.add_particle(p);
             let last = self.len() - 1;
             self.orient[last] = orient;
+            if self.shaped() {
+                self.orient_ref[last] = orient;
+            }
             return Ok(());
         };
         if let Some(why) = shape.problem() {
@@ -219,6 +224,7 @@ impl<D: Dim> World<D> {
             // the first shaped particle: every earlier one is round
             self.half = vec![0.0; self.len()];
             self.cap = self.r.clone();
+            self.orient_ref = self.orient.clone();
             self.need_rebuild = true;
             self.resize_wall_slots();
         }
@@ -232,6 +238,7 @@ impl<D: Dim> World<D> {
         self.push_particle(p, orient, m, inertia);
         self.half.push(shape.half_length());
         self.cap.push(cap_radius);
+        self.orient_ref.push(orient);
         self.resize_wall_slots();
         Ok(())
     }

@@ -92,14 +92,22 @@ impl<D: Dim> World<D> {
         }
         // orientations (2D), then the shapes and second contact points of
         // a shaped world
-        if std::mem::size_of::<D::Orient>() > 0 {
-            let angles: Vec<f64> = self.orient.iter().map(|&o| D::orient_angle(o)).collect();
-            e.f64s(&angles);
+        if D::ORIENT_DOFS > 0 {
+            let mut dofs = Vec::with_capacity(self.orient.len() * D::ORIENT_DOFS);
+            for &o in &self.orient {
+                D::orient_dofs(o, &mut dofs);
+            }
+            e.f64s(&dofs);
         }
         e.bool(self.shaped());
         if self.shaped() {
             e.f64s(&self.half);
             e.f64s(&self.cap);
+            let mut dofs = Vec::with_capacity(self.orient_ref.len() * D::ORIENT_DOFS);
+            for &o in &self.orient_ref {
+                D::orient_dofs(o, &mut dofs);
+            }
+            e.f64s(&dofs);
             e.vectors(&self.hist2);
             e.u64(self.wall_slots2.len() as u64);
             for s in &self.wall_slots2 {
@@ -315,29 +323,43 @@ impl<D: Dim> World<D> {
             } else {
                 None
             };
-            let orient: Vec<D::Orient> = if std::mem::size_of::<D::Orient>() > 0 {
+            let orient: Vec<D::Orient> = if D::ORIENT_DOFS > 0 {
                 let a = d.f64s("orientations")?;
-                if a.len() != n {
+                if a.len() != n * D::ORIENT_DOFS {
                     return Err(mismatch(format!(
-                        "{} orientations for {n} particles",
-                        a.len()
+                        "{} orientation numbers for {n} particles (×{})",
+                        a.len(),
+                        D::ORIENT_DOFS
                     )));
                 }
-                a.into_iter()
-                    .map(|a| D::orient_from_angle(a).unwrap_or_default())
+                a.chunks_exact(D::ORIENT_DOFS)
+                    .map(D::orient_from_dofs)
                     .collect()
             } else {
                 vec![D::Orient::default(); n]
             };
-            let mut shapes = (vec![], vec![], vec![], vec![]);
+            let mut shapes = (vec![], vec![], vec![], vec![], vec![]);
             if d.bool("the shapes")? {
                 let half = d.f64s("shapes")?;
                 let cap = d.f64s("shapes")?;
+                let oref = d.f64s("reference orientations")?;
                 let hist2 = d.vectors("second contact points")?;
                 let ns2 = d.u64("second wall slots")? as usize;
-                if half.len() != n || cap.len() != n || hist2.len() != pairs || ns2 != n * nw {
+                if half.len() != n
+                    || cap.len() != n
+                    || oref.len() != n * D::ORIENT_DOFS
+                    || hist2.len() != pairs
+                    || ns2 != n * nw
+                {
                     return Err(mismatch("the shapes are inconsistent".into()));
                 }
+                let oref: Vec<D::Orient> = if D::ORIENT_DOFS > 0 {
+                    oref.chunks_exact(D::ORIENT_DOFS)
+                        .map(D::orient_from_dofs)
+                        .collect()
+                } else {
+                    vec![D::Orient::default(); n]
+                };
                 let mut slots2 = Vec::with_capacity(ns2);
                 for _ in 0..ns2 {
                     slots2.push(WallSlot {
@@ -346,7 +368,7 @@ impl<D: Dim> World<D> {
                         flags: d.u8("second wall slots")?,
                     });
                 }
-                shapes = (half, cap, hist2, slots2);
+                shapes = (half, cap, oref, hist2, slots2);
             }
             d.finish("the world")?;
             Ok((cell, orient, shapes))
@@ -359,10 +381,11 @@ impl<D: Dim> World<D> {
             }
         }
         self.walls = walls;
-        let (cell, orient, (half, cap, hist2, wall_slots2)) = restored?;
+        let (cell, orient, (half, cap, orient_ref, hist2, wall_slots2)) = restored?;
         self.orient = orient;
         self.half = half;
         self.cap = cap;
+        self.orient_ref = orient_ref;
         self.hist2 = hist2;
         self.wall_slots2 = wall_slots2;
         self.rec_force2 = vec![];

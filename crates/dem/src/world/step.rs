@@ -124,6 +124,31 @@ impl<D: Dim> World<D> {
                     }
                 });
         }
+        // an elongated particle's points move by up to |Δx| + h |Δaxis|
+        // since the list build (its tips swing round as it turns): the
+        // list holds its pairs while that stays below skin/2
+        let moved = if self.shaped() && affine.is_none() {
+            let (x, x_ref, half) = (&self.x, &self.x_ref, &self.half);
+            let (orient, orient_ref) = (&self.orient, &self.orient_ref);
+            let swept = (0..self.len().div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut worst = 0.0f64;
+                    for k in c * CHUNK..((c + 1) * CHUNK).min(x.len()) {
+                        if half[k] > 0.0 {
+                            let turn = D::body_axis(orient[k]) - D::body_axis(orient_ref[k]);
+                            let d =
+                                (x[k] - x_ref[k]).norm2().sqrt() + half[k] * turn.norm2().sqrt();
+                            worst = worst.max(d * d);
+                        }
+                    }
+                    worst
+                })
+                .reduce(|| 0.0, f64::max);
+            moved.max(swept)
+        } else {
+            moved
+        };
         self.time += dt;
         self.step += 1;
         if let Some(k) = bad {

@@ -509,8 +509,12 @@ fn run_test(ctx: &StageContext, s: &Setup) -> Result<(), StageError> {
         };
         if host[k] {
             let angle = PI * rng.uniform();
-            w.add_shaped_particle(init, rcr_of(2.0 * q.radius, p.eta), angle)
-                .map_err(dem_error)?;
+            w.add_shaped_particle(
+                init,
+                rcr_of(2.0 * q.radius, p.eta),
+                dem::Rot2::from_angle(angle),
+            )
+            .map_err(dem_error)?;
         } else {
             w.add_particle(init);
         }
