@@ -245,12 +245,21 @@ pub enum WallControl {
     /// whenever that speed reached the cap, and a dilating packing was
     /// squeezed to many times σ₀). At `max_speed` towards the particles
     /// when untouched.
+    ///
+    /// The target is at most `max_contact_force` per contact point (N;
+    /// `f64::INFINITY`: no cap): a wall that touches a few particles of a
+    /// loose packing asks them for their share of σ × span, not for all of
+    /// it. (Without the cap a compaction wall pressed its whole load onto
+    /// the first particles it met; at κ = 10³ that is an overlap of 40 %
+    /// of a thin rcr's cap, whose release shot the particle through the
+    /// gas — the Azéma quick profile's blow-up.)
     Stress {
         stress: f64,
         response: f64,
         integral: f64,
         retreat: f64,
         max_speed: f64,
+        max_contact_force: f64,
     },
     /// At the strain rate `rate` (1/s) of the particles' extent along the
     /// normal: speed = rate × extent (ε̇ = ẏ/y constant, spec C.2's top
@@ -352,10 +361,12 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
             integral,
             retreat,
             max_speed,
+            max_contact_force,
         } = self.control
         {
             let feed = -retreat * load.extent[self.axis()];
-            let target = stress * self.span(load.extent);
+            let target =
+                (stress * self.span(load.extent)).min(max_contact_force * load.contacts as f64);
             let normal_load = load.force.dot(self.plane.normal);
             self.speed = if load.contacts == 0 || load.stiffness <= 0.0 {
                 max_speed
@@ -393,6 +404,7 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
                 integral,
                 retreat,
                 max_speed,
+                max_contact_force,
             } => {
                 e.u64(1);
                 e.f64(stress);
@@ -400,6 +412,7 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
                 e.f64(integral);
                 e.f64(retreat);
                 e.f64(max_speed);
+                e.f64(max_contact_force);
             }
             WallControl::StrainRate(rate) => {
                 e.u64(2);
@@ -423,6 +436,7 @@ impl<D: Dim> Wall<D> for ControlledPlane<D> {
                 integral: d.f64("controlled plane")?,
                 retreat: d.f64("controlled plane")?,
                 max_speed: d.f64("controlled plane")?,
+                max_contact_force: d.f64("controlled plane")?,
             },
         };
         self.speed = d.f64("controlled plane")?;
@@ -557,6 +571,7 @@ mod tests {
             integral: 0.0,
             retreat: 1.0,
             max_speed: 1.0,
+            max_contact_force: f64::INFINITY,
         };
         let mut w =
             ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
@@ -579,5 +594,36 @@ mod tests {
         assert_eq!(speed_at(0.0, 3), -1.0);
         // untouched: towards the particles at the cap
         assert_eq!(speed_at(0.0, 0), 1.0);
+    }
+
+    #[test]
+    fn a_stress_servo_asks_each_contact_for_at_most_its_cap() {
+        // σ × span = 10 N, but three contacts of at most 2 N: the target
+        // is 6 N, and a load of 6 N holds the wall still
+        let control = WallControl::Stress {
+            stress: 10.0,
+            response: 0.5,
+            integral: 0.0,
+            retreat: 0.0,
+            max_speed: 1.0,
+            max_contact_force: 2.0,
+        };
+        let mut w =
+            ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
+                .unwrap();
+        let mut speed_at = |load: f64, contacts: u32| {
+            w.set_load(WallLoad {
+                force: Vector2::new(-load, 0.0),
+                contacts,
+                stiffness: 8.0,
+                extent: [2.0, 1.0, 0.0],
+            });
+            w.speed
+        };
+        assert_eq!(speed_at(6.0, 3), 0.0);
+        // (6 − 4)/4: towards the particles at 0.5 m/s
+        assert_eq!(speed_at(4.0, 3), 0.5);
+        // with six contacts the cap (12 N) is above σ × span: 10 N holds
+        assert_eq!(speed_at(10.0, 6), 0.0);
     }
 }

@@ -300,6 +300,7 @@ fn a_static_mixed_packing_carries_the_servo_walls_stress() {
         integral: 0.0,
         retreat: 0.0,
         max_speed: 0.05,
+        max_contact_force: f64::INFINITY,
     };
     w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(1.0, 0.0))), 1);
     w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);

@@ -312,6 +312,8 @@ impl Scenario {
                             } else {
                                 1.0
                             }),
+                            // (a scenario's stress line asks its contacts for any load)
+                            max_contact_force: f64::INFINITY,
                         },
                     };
                     Box::new(

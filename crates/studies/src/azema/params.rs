@@ -26,6 +26,7 @@ contract::parameters! {
         lacey_realisations: u64 = int(200).min(2.0).choice("realisations of the homogeneous construction whose mean variance is S_r²"),
         compaction_inertial_number: f64 = float(0.005).min(0.0).choice("largest wall speed of the compactions, as ε̇√(m̄/σ₀) of the box"),
         servo_response: f64 = float(0.3).min(0.0).choice("servo walls' response time τ in units of √(m̄/k_n) against the wall contacts' summed stiffness (dem::WallControl::Stress; the walls are undamped, else their dashpots chatter against the servo)"),
+        servo_contact_force: f64 = float(2.0).min(0.0).choice("the most a servo wall asks of one contact, in σ₀ d_max (d_max = 2 d_min): a wall touching a few particles of the loose mixture pressed its whole load σ₀ L onto them, 40 % of a thin rcr's cap at κ = 10³, and its release shot them through the gas (dem::WallControl::Stress); a dense packing's wall contacts carry about σ₀ d̄ each, well under the cap"),
         servo_integral: f64 = float(100.0).min(0.0).choice("servo walls' integral time in response times (a lateral wall that must keep moving does so without a standing stress error; 0: proportional only)"),
         settle_every: u64 = int(200).min(1.0).choice("steps between the compaction's checks of φ and Z"),
         settle_tolerance: f64 = float(1.0e-3).range(0.0, 1.0).paper("compacted when φ and Z change by less than this (relative) between checks and the wall stresses are within 1 % of σ₀ (C.1: 0.1 %)"),

@@ -133,7 +133,8 @@ fn table(s: &Setup, mu: f64, mu_wall: f64) -> PairTable {
 /// compactions (an integral term winds up while a gas is compressed and
 /// drives the wall into the first jammed cluster), with the integral term
 /// and the feed-forward strain rate `retreat` for the lateral wall of the
-/// test (`test`).
+/// test (`test`). Each wall contact is asked for at most
+/// `servo_contact_force` σ₀ d_max (see the parameter).
 fn servo(s: &Setup, box_size: f64, test: bool) -> WallControl {
     WallControl::Stress {
         stress: s.p.sigma0,
@@ -141,6 +142,7 @@ fn servo(s: &Setup, box_size: f64, test: bool) -> WallControl {
         integral: if test { s.p.servo_integral } else { 0.0 },
         retreat: if test { s.rate } else { 0.0 },
         max_speed: s.p.compaction_inertial_number * (s.p.sigma0 / s.m_mean).sqrt() * box_size,
+        max_contact_force: s.p.servo_contact_force * s.p.sigma0 * 2.0 * s.p.d_min,
     }
 }
 
