@@ -300,13 +300,8 @@ mod tests {
     fn segment_distance_is_the_minimum_over_both_segments() {
         // against a fine sampling of both segments (the sampled minimum is
         // at most a grid step above the true one, never below it)
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::rng::Rng::new(7);
+        let mut rnd = || rng.uniform();
         let steps = 400;
         for case in 0..300 {
             let half = |r: f64| if case % 7 == 0 { 0.0 } else { 0.2 + r };

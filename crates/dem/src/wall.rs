@@ -560,6 +560,24 @@ mod tests {
         assert!((v2 - Vector2::new(2.0, 0.0)).norm() < 1e-15);
     }
 
+    /// The speed that the right wall of a box of extent 2 × 1 m under
+    /// `control` sets for a normal load (N) on some contacts of summed
+    /// stiffness 8 N/m.
+    fn servo_speeds(control: WallControl) -> impl FnMut(f64, u32) -> f64 {
+        let mut w =
+            ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
+                .unwrap();
+        move |load, contacts| {
+            w.set_load(WallLoad {
+                force: Vector2::new(-load, 0.0),
+                contacts,
+                stiffness: 8.0,
+                extent: [2.0, 1.0, 0.0],
+            });
+            w.speed
+        }
+    }
+
     #[test]
     fn a_stress_servo_caps_its_correction_not_its_feed_forward() {
         // the right wall of a box of extent 2 × 1 m: σ = 10 N/m on the
@@ -573,18 +591,7 @@ mod tests {
             max_speed: 1.0,
             max_contact_force: f64::INFINITY,
         };
-        let mut w =
-            ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
-                .unwrap();
-        let mut speed_at = |load: f64, contacts: u32| {
-            w.set_load(WallLoad {
-                force: Vector2::new(-load, 0.0),
-                contacts,
-                stiffness: 8.0,
-                extent: [2.0, 1.0, 0.0],
-            });
-            w.speed
-        };
+        let mut speed_at = servo_speeds(control);
         // on target: the feed-forward alone, though beyond the cap
         assert_eq!(speed_at(10.0, 3), -2.0);
         // 2 N under: (10 − 8)/4 = 0.5 m/s of correction towards the packing
@@ -608,18 +615,7 @@ mod tests {
             max_speed: 1.0,
             max_contact_force: 2.0,
         };
-        let mut w =
-            ControlledPlane::<Dim2>::new(Vector2::new(2.0, 0.0), Vector2::new(-1.0, 0.0), control)
-                .unwrap();
-        let mut speed_at = |load: f64, contacts: u32| {
-            w.set_load(WallLoad {
-                force: Vector2::new(-load, 0.0),
-                contacts,
-                stiffness: 8.0,
-                extent: [2.0, 1.0, 0.0],
-            });
-            w.speed
-        };
+        let mut speed_at = servo_speeds(control);
         assert_eq!(speed_at(6.0, 3), 0.0);
         // (6 − 4)/4: towards the particles at 0.5 m/s
         assert_eq!(speed_at(4.0, 3), 0.5);
