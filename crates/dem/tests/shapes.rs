@@ -467,5 +467,6 @@ fn the_shape_aware_list_keeps_every_touching_pair_of_spinning_rcr() {
         checked == 4000 && touching > 1000,
         "{checked} checks, {touching} touching pairs seen"
     );
-    eprintln!("{touching} touching, {} rebuilds", w.rebuilds());
+    // the criterion was exercised: the list was rebuilt many times
+    assert!(w.rebuilds() >= 10, "{} rebuilds", w.rebuilds());
 }
