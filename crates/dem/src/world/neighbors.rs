@@ -58,10 +58,9 @@ impl<D: Dim> World<D> {
         match &self.cell {
             Some(c) => VerletList::build_with::<D>(x, &self.r, skin, grid, |d| c.image::<D>(d)),
             None if self.shaped() => {
-                let axis: Vec<D::V> = self.orient.iter().map(|&o| D::body_axis(o)).collect();
                 let body = |k: usize| Body {
                     center: x[k],
-                    axis: axis[k],
+                    axis: D::body_axis(self.orient[k]),
                     half: self.half[k],
                     cap: self.cap[k],
                 };
