@@ -149,6 +149,7 @@ pub fn segment_distance2<V: Vector>(i: &Body<V>, j: &Body<V>) -> f64 {
 /// clamped solution (Real-Time Collision Detection, §5.1.9), then one more
 /// round of each parameter's own optimum given the other: steps of
 /// coordinate descent on a convex function, which cannot leave its minimum.
+#[inline(always)]
 fn closest_params<V: Vector>(i: &Body<V>, j: &Body<V>) -> (f64, f64) {
     let r = i.center - j.center;
     let b = i.axis.dot(j.axis);

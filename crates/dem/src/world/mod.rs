@@ -141,9 +141,6 @@ pub struct World<D: Dim> {
     /// is then the bounding radius, which the neighbour search uses).
     pub(crate) half: Vec<f64>,
     pub(crate) cap: Vec<f64>,
-    /// Shaped worlds: each particle's body axis at this force evaluation
-    /// (scratch, from `orient`, so the pair pass takes no sine per pair).
-    pub(crate) axis: Vec<D::V>,
     /// Shaped worlds: each orientation at the last list build (a turn moves
     /// an elongated particle's tips: the rebuild criterion counts it).
     pub(crate) orient_ref: Vec<D::Orient>,

@@ -266,9 +266,20 @@ impl<D: Dim> World<D> {
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
     ) -> Option<Hit<D>> {
-        // apart while the bounding circles are (most list pairs)
-        let d2 = (self.x[i] - self.x[j]).norm2();
-        let rs = self.r[i] + self.r[j];
+        // SAFETY: i and j come from the Verlet list (indices below len());
+        // every per-particle array, the shape ones included in a shaped
+        // world, has len() entries.
+        let (xi, xj, ri, rj) = unsafe {
+            (
+                *self.x.get_unchecked(i),
+                *self.x.get_unchecked(j),
+                *self.r.get_unchecked(i),
+                *self.r.get_unchecked(j),
+            )
+        };
+        // apart while the bounding circles are
+        let d2 = (xi - xj).norm2();
+        let rs = ri + rj;
         if d2 >= rs * rs {
             if *flags != 0 {
                 *flags = 0;
@@ -277,11 +288,14 @@ impl<D: Dim> World<D> {
             }
             return None;
         }
-        let body = |k: usize| Body {
-            center: self.x[k],
-            axis: self.axis[k],
-            half: self.half[k],
-            cap: self.cap[k],
+        // SAFETY: as above.
+        let body = |k: usize| unsafe {
+            Body {
+                center: *self.x.get_unchecked(k),
+                axis: D::body_axis(*self.orient.get_unchecked(k)),
+                half: *self.half.get_unchecked(k),
+                cap: *self.cap.get_unchecked(k),
+            }
         };
         let (bi, bj) = (body(i), body(j));
         // apart while a lower bound of the segments' distance exceeds the
@@ -304,15 +318,30 @@ impl<D: Dim> World<D> {
             }
             return None;
         }
-        let points = segment_contacts::<D>(&bi, &bj, self.id[i] < self.id[j]);
-        let (vi, vj, wi, wj) = (self.v[i], self.v[j], self.w[i], self.w[j]);
-        let mstar = 1.0 / (self.inv_m[i] + self.inv_m[j]);
+        // SAFETY: as above.
+        let (idi, idj, vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
+            (
+                *self.id.get_unchecked(i),
+                *self.id.get_unchecked(j),
+                *self.v.get_unchecked(i),
+                *self.v.get_unchecked(j),
+                *self.w.get_unchecked(i),
+                *self.w.get_unchecked(j),
+                *self.inv_m.get_unchecked(i),
+                *self.inv_m.get_unchecked(j),
+                *self.species.get_unchecked(i) as usize,
+                *self.species.get_unchecked(j) as usize,
+            )
+        };
+        let points = segment_contacts::<D>(&bi, &bj, idi < idj);
+        let mstar = 1.0 / (mi + mj);
         let rstar = bi.cap * bj.cap / (bi.cap + bj.cap);
-        let p = self
-            .table
-            .get(self.species[i] as usize, self.species[j] as usize);
+        let p = self.table.get(si, sj);
         let rmin = bi.cap.min(bj.cap);
-        let mut hit: Option<Hit<D>> = None;
+        // the sums in plain locals (the first point's force is taken as
+        // it is, the second added to it)
+        let (mut force, mut tq_i, mut tq_j) = (D::V::zero(), D::A::zero(), D::A::zero());
+        let mut any = false;
         let mut fl = 0u8;
         let mut split = [D::V::zero(); 2];
         for (q, (cp, h)) in points.points.iter().zip([hist, hist2]).enumerate() {
@@ -336,28 +365,23 @@ impl<D: Dim> World<D> {
             fl |= (1 | ((out.sliding as u8) << 1)) << (2 * q);
             split[q] = out.force;
             let (ti, tj) = (D::cross_vv(li, out.force), D::cross_vv(lj, -out.force));
-            hit = Some(match hit {
-                None => Hit {
-                    force: out.force,
-                    tq_i: ti,
-                    tq_j: tj,
-                    first: D::V::zero(),
-                    second: D::V::zero(),
-                    energy: PairEnergy::default(),
-                },
-                Some(a) => Hit {
-                    force: a.force + out.force,
-                    tq_i: a.tq_i + ti,
-                    tq_j: a.tq_j + tj,
-                    ..a
-                },
-            });
+            if any {
+                force += out.force;
+                tq_i += ti;
+                tq_j += tj;
+            } else {
+                (force, tq_i, tq_j) = (out.force, ti, tj);
+                any = true;
+            }
         }
         *flags = fl;
-        hit.map(|h| Hit {
+        any.then(|| Hit {
+            force,
+            tq_i,
+            tq_j,
             first: split[0],
             second: split[1],
-            ..h
+            energy: PairEnergy::default(),
         })
     }
 
@@ -498,16 +522,6 @@ impl<D: Dim> World<D> {
         if self.plan.blocks != blocks || self.plan.kb.is_empty() {
             self.plan = BlockPlan::new(&self.nl, n, blocks);
             self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
-        }
-        if SHAPED {
-            // the body axes of this evaluation, once per particle
-            let mut axis = std::mem::take(&mut self.axis);
-            axis.resize(n, D::V::zero());
-            axis.par_iter_mut()
-                .with_min_len(crate::neighbor::CHUNK)
-                .zip(&self.orient)
-                .for_each(|(a, &o)| *a = D::body_axis(o));
-            self.axis = axis;
         }
         let record = self.record;
         let mut hist = std::mem::take(&mut self.hist);

@@ -28,7 +28,6 @@ impl<D: Dim> World<D> {
             orient: vec![],
             half: vec![],
             cap: vec![],
-            axis: vec![],
             orient_ref: vec![],
             touched: vec![],
             x_ref: vec![],

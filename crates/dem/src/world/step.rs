@@ -112,31 +112,27 @@ impl<D: Dim> World<D> {
                 (worst, bad)
             })
             .reduce(|| (0.0, None), |a, b| (a.0.max(b.0), a.1.or(b.1)));
+        // the orientation turns with the half-kicked ω, as x moves with v;
+        // in the same pass, an elongated particle's points have moved by up
+        // to |Δx| + h |Δaxis| since the list build (its tips swing round as
+        // it turns): the list holds its pairs while that stays below skin/2
+        let mut swept = 0.0f64;
         if std::mem::size_of::<D::Orient>() > 0 {
-            // the orientation turns with the half-kicked ω, as x moves with v
-            let w = &self.w;
-            self.orient
+            let sweep = self.shaped() && affine.is_none();
+            let (w, x, x_ref, half) = (&self.w, &self.x, &self.x_ref, &self.half);
+            let orient_ref = &self.orient_ref;
+            swept = self
+                .orient
                 .par_chunks_mut(CHUNK)
                 .zip(w.par_chunks(CHUNK))
-                .for_each(|(oc, wc)| {
-                    for (o, &wk) in oc.iter_mut().zip(wc) {
-                        *o = D::turn(*o, wk, dt);
-                    }
-                });
-        }
-        // an elongated particle's points move by up to |Δx| + h |Δaxis|
-        // since the list build (its tips swing round as it turns): the
-        // list holds its pairs while that stays below skin/2
-        let moved = if self.shaped() && affine.is_none() {
-            let (x, x_ref, half) = (&self.x, &self.x_ref, &self.half);
-            let (orient, orient_ref) = (&self.orient, &self.orient_ref);
-            let swept = (0..self.len().div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|c| {
+                .enumerate()
+                .map(|(c, (oc, wc))| {
                     let mut worst = 0.0f64;
-                    for k in c * CHUNK..((c + 1) * CHUNK).min(x.len()) {
-                        if half[k] > 0.0 {
-                            let turn = D::body_axis(orient[k]) - D::body_axis(orient_ref[k]);
+                    for (o, (ok, &wk)) in oc.iter_mut().zip(wc).enumerate() {
+                        *ok = D::turn(*ok, wk, dt);
+                        let k = c * CHUNK + o;
+                        if sweep && half[k] > 0.0 {
+                            let turn = D::body_axis(*ok) - D::body_axis(orient_ref[k]);
                             let d =
                                 (x[k] - x_ref[k]).norm2().sqrt() + half[k] * turn.norm2().sqrt();
                             worst = worst.max(d * d);
@@ -145,10 +141,8 @@ impl<D: Dim> World<D> {
                     worst
                 })
                 .reduce(|| 0.0, f64::max);
-            moved.max(swept)
-        } else {
-            moved
-        };
+        }
+        let moved = moved.max(swept);
         self.time += dt;
         self.step += 1;
         if let Some(k) = bad {

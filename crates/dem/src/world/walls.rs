@@ -213,7 +213,7 @@ impl<D: Dim> World<D> {
         (f, t): (&mut D::V, &mut D::A),
         bad: &mut Option<(usize, f64)>,
     ) -> bool {
-        let axis = self.axis[p];
+        let axis = D::body_axis(self.orient[p]);
         let (cap, half) = (self.cap[p], self.half[p]);
         let wall = &self.walls[wi];
         let par = self
