@@ -90,6 +90,16 @@ impl<D: Dim> World<D> {
             let nv: Vec<T> = sel.par_iter().with_min_len(CHUNK).map(|&k| v[k]).collect();
             *v = nv;
         }
+        // the `nw` slots of each particle: an indexed collect, written in
+        // place into one allocation (a flattening collect would gather
+        // pieces first and hold the slots twice over on top of the old ones)
+        fn take_slots<T: Copy + Send + Sync>(old: &[T], sel: &[usize], nw: usize) -> Vec<T> {
+            (0..sel.len() * nw)
+                .into_par_iter()
+                .with_min_len(CHUNK * nw)
+                .map(|q| old[sel[q / nw] * nw + q % nw])
+                .collect()
+        }
         take(&mut self.id, sel);
         take(&mut self.x, sel);
         take(&mut self.v, sel);
@@ -110,20 +120,11 @@ impl<D: Dim> World<D> {
             take(&mut self.cap, sel);
             take(&mut self.orient_ref, sel);
             if nw > 0 {
-                let old = &self.wall_slots2;
-                self.wall_slots2 = sel
-                    .iter()
-                    .flat_map(|&k| old[k * nw..(k + 1) * nw].iter().copied())
-                    .collect();
+                self.wall_slots2 = take_slots(&self.wall_slots2, sel, nw);
             }
         }
         if nw > 0 {
-            let old = &self.wall_slots;
-            self.wall_slots = sel
-                .par_iter()
-                .with_min_len(CHUNK)
-                .flat_map_iter(|&k| old[k * nw..(k + 1) * nw].iter().copied())
-                .collect();
+            self.wall_slots = take_slots(&self.wall_slots, sel, nw);
             self.wall_touch = self
                 .wall_slots
                 .par_iter()
@@ -187,6 +188,8 @@ impl<D: Dim> World<D> {
                 .collect();
             keyed.par_sort_unstable();
             let order: Vec<usize> = keyed.iter().map(|&(_, k)| k as usize).collect();
+            // (the keys are done with: the re-sort's peak is the permute)
+            drop(keyed);
             self.permute(&order);
             let old_of: Vec<u32> = order.iter().map(|&k| k as u32).collect();
             // re-bin in the new order (cheap; keeps the grid consistent)
@@ -201,25 +204,23 @@ impl<D: Dim> World<D> {
         let old_flags = std::mem::take(&mut self.pflags);
         let old_hist2 = std::mem::take(&mut self.hist2);
         let shaped = self.shaped();
-        let mut hist2 = if shaped {
-            vec![D::V::zero(); nl.pairs()]
-        } else {
+        // only the old list's touching pairs carry a spring: each is looked
+        // up in the new list (a pair whose order flipped in the re-sort
+        // turns its spring round: it is stored as seen from the lower
+        // index). The old list and its histories are dropped before the new
+        // histories are allocated, so the two never take room side by side
+        // (per chunk of old rows, scattered from there: no concatenated copy)
+        let moved: Vec<Vec<(usize, D::V, D::V, u8)>> = if old_hist.is_empty() {
             vec![]
-        };
-        let mut hist = vec![D::V::zero(); nl.pairs()];
-        let mut flags = vec![0u8; nl.pairs()];
-        if !old_hist.is_empty() {
-            // only the old list's touching pairs carry a spring: find each in
-            // the new list (a pair whose order flipped in the re-sort turns
-            // its spring round: it is stored as seen from the lower index)
+        } else {
             let mut new_of = vec![u32::MAX; n];
             for (k, &o) in old_of.iter().enumerate() {
                 new_of[o as usize] = k as u32;
             }
             let old_rows = old_nl.start.len().saturating_sub(1);
-            let moved: Vec<(usize, D::V, D::V, u8)> = (0..old_rows.div_ceil(CHUNK))
+            (0..old_rows.div_ceil(CHUNK))
                 .into_par_iter()
-                .flat_map_iter(|c| {
+                .map(|c| {
                     let (a0, a1) = (c * CHUNK, ((c + 1) * CHUNK).min(old_rows));
                     let mut out = vec![];
                     for a in a0..a1 {
@@ -246,13 +247,21 @@ impl<D: Dim> World<D> {
                     }
                     out
                 })
-                .collect();
-            for (k, h, h2, fl) in moved {
-                hist[k] = h;
-                flags[k] = fl;
-                if shaped {
-                    hist2[k] = h2;
-                }
+                .collect()
+        };
+        drop((old_nl, old_hist, old_flags, old_hist2, old_of));
+        let mut hist2 = if shaped {
+            vec![D::V::zero(); nl.pairs()]
+        } else {
+            vec![]
+        };
+        let mut hist = vec![D::V::zero(); nl.pairs()];
+        let mut flags = vec![0u8; nl.pairs()];
+        for (k, h, h2, fl) in moved.into_iter().flatten() {
+            hist[k] = h;
+            flags[k] = fl;
+            if shaped {
+                hist2[k] = h2;
             }
         }
         // the recorded forces take room only while recording (the pair
