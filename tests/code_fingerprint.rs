@@ -36,6 +36,10 @@ fn build(ws: &Path, target: &Path) {
         .args(["build", "--release", "-p", "repro", "--quiet"])
         .current_dir(ws)
         .env("CARGO_TARGET_DIR", target)
+        // the copy's own crates are rebuilt after every edit: incremental
+        // builds redo only what an edit touched (the dependencies, linked
+        // from the test's own target directory, are never incremental)
+        .env("CARGO_INCREMENTAL", "1")
         .output()
         .unwrap();
     assert!(
