@@ -4,7 +4,7 @@
 use super::{BlockPlan, PairEnergy, World};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CHUNK, CellGrid, VerletList};
-use crate::shape::{Body, segment_distance2};
+use crate::shape::segment_distance2;
 use rayon::prelude::*;
 
 impl<D: Dim> World<D> {
@@ -57,28 +57,21 @@ impl<D: Dim> World<D> {
     pub(super) fn list_of(&self, x: &[D::V], skin: f64, grid: &CellGrid) -> VerletList {
         match &self.cell {
             Some(c) => VerletList::build_with::<D>(x, &self.r, skin, grid, |d| c.image::<D>(d)),
-            None if self.shaped() => {
-                let body = |k: usize| Body {
-                    center: x[k],
-                    axis: D::body_axis(self.orient[k]),
-                    half: self.half[k],
-                    cap: self.cap[k],
-                };
-                VerletList::build_filtered::<D>(
-                    x,
-                    &self.r,
-                    skin,
-                    grid,
-                    |d| d,
-                    |i, j| {
-                        if self.half[i] == 0.0 && self.half[j] == 0.0 {
-                            return true;
-                        }
-                        let reach = self.cap[i] + self.cap[j] + skin;
-                        segment_distance2(&body(i), &body(j)) < reach * reach
-                    },
-                )
-            }
+            // (an open world: `x` are the particles' own positions)
+            None if self.shaped() => VerletList::build_filtered::<D>(
+                x,
+                &self.r,
+                skin,
+                grid,
+                |d| d,
+                |i, j| {
+                    if self.half[i] == 0.0 && self.half[j] == 0.0 {
+                        return true;
+                    }
+                    let reach = self.cap[i] + self.cap[j] + skin;
+                    segment_distance2(&self.body(i), &self.body(j)) < reach * reach
+                },
+            ),
             None => VerletList::build::<D>(x, &self.r, skin, grid),
         }
     }

@@ -6,7 +6,7 @@ use super::World;
 use crate::contact::LawKind;
 use crate::math::{Dim, Vector};
 use crate::neighbor::CHUNK;
-use crate::shape::{Body, ContactPoints, segment_contacts};
+use crate::shape::{ContactPoints, segment_contacts};
 use rayon::prelude::*;
 
 /// One particle in an output frame (ordered by id), padded to 3D.
@@ -327,13 +327,7 @@ impl<D: Dim> World<D> {
     /// The contact points of storage indices i and j (a shaped world's
     /// pair), as the pair pass found them.
     pub(super) fn pair_points(&self, i: usize, j: usize) -> ContactPoints<D::V> {
-        let body = |k: usize| Body {
-            center: self.x[k],
-            axis: D::body_axis(self.orient[k]),
-            half: self.half[k],
-            cap: self.cap[k],
-        };
-        segment_contacts::<D>(&body(i), &body(j), self.id[i] < self.id[j])
+        segment_contacts::<D>(&self.body(i), &self.body(j), self.id[i] < self.id[j])
     }
 
     /// The touching end contacts of elongated particle `k` with analytic

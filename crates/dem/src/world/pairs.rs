@@ -251,6 +251,18 @@ impl<D: Dim> World<D> {
         })
     }
 
+    /// Particle `k` as the narrow phase sees it (a shaped world: open, so
+    /// its positions need no wrapping).
+    #[inline(always)]
+    pub(super) fn body(&self, k: usize) -> Body<D::V> {
+        Body {
+            center: self.x[k],
+            axis: D::body_axis(self.orient[k]),
+            half: self.half[k],
+            cap: self.cap[k],
+        }
+    }
+
     /// The kernel of a pair where one particle at least is elongated
     /// ([`crate::shape`]): up to two contact points, each with its own
     /// spring (`hist` the first, `hist2` the second) and the force law at
@@ -288,16 +300,7 @@ impl<D: Dim> World<D> {
             }
             return None;
         }
-        // SAFETY: as above.
-        let body = |k: usize| unsafe {
-            Body {
-                center: *self.x.get_unchecked(k),
-                axis: D::body_axis(*self.orient.get_unchecked(k)),
-                half: *self.half.get_unchecked(k),
-                cap: *self.cap.get_unchecked(k),
-            }
-        };
-        let (bi, bj) = (body(i), body(j));
+        let (bi, bj) = (self.body(i), self.body(j));
         // apart while a lower bound of the segments' distance exceeds the
         // caps (thin rcr's bounding circles overlap a lot without touching):
         // one segment's distance from the other's line is at least the
