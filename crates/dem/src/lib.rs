@@ -21,6 +21,7 @@ pub mod contact;
 pub mod domain;
 pub mod driver;
 pub mod error;
+pub mod isa;
 pub mod math;
 pub mod mesh;
 pub mod neighbor;

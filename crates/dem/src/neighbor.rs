@@ -263,46 +263,52 @@ impl VerletList {
                 let mut js = Vec::with_capacity((hi - lo) * 8);
                 let mut cand: Vec<Candidate<D::V>> = Vec::with_capacity(128);
                 let mut cand_cell = u32::MAX;
-                for i in lo..hi {
-                    let before = js.len();
-                    let ci = grid.cell_of[i];
-                    if ci != cand_cell {
-                        cand_cell = ci;
-                        // the neighbouring cells' items that can be partners of
-                        // this cell's particles: a cell's items ascend, so a
-                        // cell whose last item is not above this cell's first
-                        // holds none (after the re-sort, about half the cells)
-                        let s0 = grid.cell_start[ci as usize] as usize;
-                        let first = grid.items[s0];
-                        cand.clear();
-                        grid.for_neighbor_cells(ci as usize, D::D, |cell| {
-                            let s = grid.cell_start[cell] as usize;
-                            let e = grid.cell_start[cell + 1] as usize;
-                            if s < e && grid.items[e - 1] > first {
-                                cand.extend(grid.items[s..e].iter().map(|&j| Candidate {
-                                    j,
-                                    r: r[j as usize],
-                                    x: x[j as usize],
-                                }));
+                // compiled for AVX2 where the CPU has it (the same list)
+                crate::isa::best(
+                    #[inline(always)]
+                    || {
+                        for i in lo..hi {
+                            let before = js.len();
+                            let ci = grid.cell_of[i];
+                            if ci != cand_cell {
+                                cand_cell = ci;
+                                // the neighbouring cells' items that can be partners of
+                                // this cell's particles: a cell's items ascend, so a
+                                // cell whose last item is not above this cell's first
+                                // holds none (after the re-sort, about half the cells)
+                                let s0 = grid.cell_start[ci as usize] as usize;
+                                let first = grid.items[s0];
+                                cand.clear();
+                                grid.for_neighbor_cells(ci as usize, D::D, |cell| {
+                                    let s = grid.cell_start[cell] as usize;
+                                    let e = grid.cell_start[cell + 1] as usize;
+                                    if s < e && grid.items[e - 1] > first {
+                                        cand.extend(grid.items[s..e].iter().map(|&j| Candidate {
+                                            j,
+                                            r: r[j as usize],
+                                            x: x[j as usize],
+                                        }));
+                                    }
+                                });
                             }
-                        });
-                    }
-                    let xi = x[i];
-                    let ri = r[i] + skin;
-                    for c in &cand {
-                        if c.j as usize <= i {
-                            continue;
+                            let xi = x[i];
+                            let ri = r[i] + skin;
+                            for c in &cand {
+                                if c.j as usize <= i {
+                                    continue;
+                                }
+                                let cut = ri + c.r;
+                                if image(xi - c.x).norm2() < cut * cut && keep(i, c.j as usize) {
+                                    js.push(c.j);
+                                }
+                            }
+                            // sorted rows: the serial summation order, and history
+                            // lookup by binary search
+                            js[before..].sort_unstable();
+                            counts.push((js.len() - before) as u32);
                         }
-                        let cut = ri + c.r;
-                        if image(xi - c.x).norm2() < cut * cut && keep(i, c.j as usize) {
-                            js.push(c.j);
-                        }
-                    }
-                    // sorted rows: the serial summation order, and history
-                    // lookup by binary search
-                    js[before..].sort_unstable();
-                    counts.push((js.len() - before) as u32);
-                }
+                    },
+                );
                 (counts, js)
             })
             .collect();

@@ -491,3 +491,39 @@ fn what_the_cell_cannot_do_is_a_clear_error() {
     assert!(open.set_cell_control(CellControl::Rate([0.0; 3])).is_err());
     assert!(open.cell_stress().is_none() && open.energy_ledger().is_none());
 }
+
+/// The periodic pair pass (Kruyt's cell) in its AVX2 and baseline builds
+/// (`dem::isa`): the same bits and the same energy ledger. The only test of
+/// this binary that sets the choice.
+#[test]
+fn avx2_and_baseline_builds_give_the_same_bits_periodic() {
+    dem::isa::force_baseline(false);
+    if !dem::isa::avx2() {
+        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
+        return;
+    }
+    let run = |baseline: bool| {
+        dem::isa::force_baseline(baseline);
+        // a dense gas squeezed by the cell's isotropic control: collisions,
+        // friction and the cell's affine motion, without waiting for the
+        // compaction to settle
+        let mut w = gas(600, 0.6, 0.3, 0.5, 0.3, 5);
+        w.set_cell_control(CellControl::Isotropic {
+            p0: P0,
+            max_rate: 2e-3 * (P0 / std::f64::consts::PI).sqrt(),
+            response: 0.05,
+        })
+        .unwrap();
+        let mut touching = 0;
+        for _ in 0..4000 {
+            w.step().unwrap();
+            touching += w.touching_pairs();
+        }
+        assert!(touching > 10_000, "the gas must collide ({touching})");
+        (w.state_bytes(), w.energy_ledger().unwrap())
+    };
+    let (fast, base) = (run(false), run(true));
+    dem::isa::force_baseline(false);
+    assert!(fast.0 == base.0, "the AVX2 build changed the state");
+    assert_eq!(fast.1, base.1);
+}

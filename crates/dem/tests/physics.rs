@@ -880,3 +880,20 @@ fn random_packing_settles_until_the_kinetic_energy_criterion_holds() {
         .fold(0.0, f64::max);
     assert!(worst < 0.02, "static overlaps stay small ({worst})");
 }
+
+/// The pair pass, the drift and the list build run their AVX2 build where
+/// the CPU has it (`dem::isa`): the same operations, so the same bits as the
+/// baseline build. The only test of this binary that sets the choice.
+#[test]
+fn avx2_and_baseline_builds_give_the_same_bits_3d() {
+    dem::isa::force_baseline(false);
+    if !dem::isa::avx2() {
+        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
+        return;
+    }
+    let fast = run_with_threads(1);
+    dem::isa::force_baseline(true);
+    let base = run_with_threads(1);
+    dem::isa::force_baseline(false);
+    assert_eq!(fast, base, "the AVX2 build changed the state");
+}

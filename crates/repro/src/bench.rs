@@ -284,13 +284,14 @@ pub fn run(cmd: BenchCmd) -> Result<i32> {
                 let wall = t1.elapsed().as_secs_f64();
                 let rate = (w.len() as f64 * steps as f64) / wall;
                 println!(
-                    "bench drum model={model:?} walls={walls:?} threads={nthreads} particles={} steps={steps} dt={:e} prep_s={prep:.2} timed_s={wall:.3} rebuilds={} touching_pairs={} list_pairs={} remote_fraction={:.3}",
+                    "bench drum model={model:?} walls={walls:?} threads={nthreads} particles={} steps={steps} dt={:e} prep_s={prep:.2} timed_s={wall:.3} rebuilds={} touching_pairs={} list_pairs={} remote_fraction={:.3} isa={}",
                     w.len(),
                     w.dt(),
                     w.rebuilds() - rebuilds0,
                     w.touching_pairs(),
                     w.list_stats().0,
-                    w.list_stats().1
+                    w.list_stats().1,
+                    dem::isa::active()
                 );
                 println!("particle_steps_per_s={rate:.0}");
                 if let Some(c) = &cks {
@@ -443,9 +444,10 @@ fn shapes(threads: usize, n: usize, steps: u64, settle: u64, no_cache: bool) -> 
         let rate = (n as u64 * steps) as f64 / wall;
         let z = w.contact_counts().iter().map(|&c| c as f64).sum::<f64>() / n as f64;
         println!(
-            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={} rebuilds={rebuilds}",
+            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={} rebuilds={rebuilds} isa={}",
             w.dt(),
-            w.list_stats().0
+            w.list_stats().0,
+            dem::isa::active()
         );
         println!("{name}_particle_steps_per_s={rate:.0}");
         println!("{name}_state_hash={}", store::hash_bytes(&w.state_bytes()));

@@ -276,6 +276,11 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    // REPRO_BASELINE_ISA=1: the engine's hot loops run their baseline x86-64
+    // build even on an AVX2 CPU (results are the same bits; for benchmarks)
+    if std::env::var_os("REPRO_BASELINE_ISA").is_some_and(|v| v == "1") {
+        dem::isa::force_baseline(true);
+    }
     if matches!(
         cli.cmd,
         Cmd::Run { .. } | Cmd::Sim { .. } | Cmd::RunTask { .. }

@@ -410,6 +410,35 @@ impl<D: Dim> World<D> {
         tch: &mut [u8],
         bad: &mut Option<(usize, f64)>,
     ) {
+        // compiled for AVX2 where the CPU has it (the same bits)
+        crate::isa::best(
+            #[inline(always)]
+            || {
+                self.rows_local_body::<HERTZ, PERIODIC, SHAPED>(
+                    i0, i1, kbase, hist, hist2, flags, remote, rec, energy, fb, tb, tch, bad,
+                )
+            },
+        )
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn rows_local_body<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
+        &self,
+        i0: usize,
+        i1: usize,
+        kbase: usize,
+        hist: &mut [D::V],
+        hist2: &mut [D::V],
+        flags: &mut [u8],
+        remote: &[PairForce<D>],
+        rec: Option<(&mut [D::V], &mut [D::V])>,
+        energy: &mut [PairEnergy<D>],
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        tch: &mut [u8],
+        bad: &mut Option<(usize, f64)>,
+    ) {
         let nl = &self.nl;
         let k_end = nl.start[i1] as usize;
         assert!(

@@ -84,31 +84,38 @@ impl<D: Dim> World<D> {
                 let (imc, iic) = (&inv_m[base..base + len], &inv_i[base..base + len]);
                 let xrc = &x_ref[base..base + len];
                 let (vc, wc) = (&mut vc[..len], &mut wc[..len]);
-                for o in 0..len {
-                    let k = base + o;
-                    if pending {
-                        vc[o] += (fc[o] * imc[o] + g) * half;
-                        wc[o] += tc[o] * (iic[o] * half);
-                    }
-                    vc[o] += (fc[o] * imc[o] + g) * half;
-                    wc[o] += tc[o] * (iic[o] * half);
-                    let d2 = match affine {
-                        None => {
-                            xc[o] += vc[o] * dt;
-                            (xc[o] - xrc[o]).norm2()
+                // the loop compiled for AVX2 where the CPU has it (same bits)
+                crate::isa::best(
+                    #[inline(always)]
+                    || {
+                        for o in 0..len {
+                            let k = base + o;
+                            if pending {
+                                vc[o] += (fc[o] * imc[o] + g) * half;
+                                wc[o] += tc[o] * (iic[o] * half);
+                            }
+                            vc[o] += (fc[o] * imc[o] + g) * half;
+                            wc[o] += tc[o] * (iic[o] * half);
+                            let d2 = match affine {
+                                None => {
+                                    xc[o] += vc[o] * dt;
+                                    (xc[o] - xrc[o]).norm2()
+                                }
+                                Some((grad, scale)) => {
+                                    let a = D::V::from_fn(|q| grad[q] * xc[o].get(q));
+                                    xc[o] += (vc[o] + a) * dt;
+                                    (xc[o] - D::V::from_fn(|q| xrc[o].get(q) * scale.get(q)))
+                                        .norm2()
+                                }
+                            };
+                            if !d2.is_finite() {
+                                bad.get_or_insert(k);
+                            } else if d2 > worst {
+                                worst = d2;
+                            }
                         }
-                        Some((grad, scale)) => {
-                            let a = D::V::from_fn(|q| grad[q] * xc[o].get(q));
-                            xc[o] += (vc[o] + a) * dt;
-                            (xc[o] - D::V::from_fn(|q| xrc[o].get(q) * scale.get(q))).norm2()
-                        }
-                    };
-                    if !d2.is_finite() {
-                        bad.get_or_insert(k);
-                    } else if d2 > worst {
-                        worst = d2;
-                    }
-                }
+                    },
+                );
                 (worst, bad)
             })
             .reduce(|| (0.0, None), |a, b| (a.0.max(b.0), a.1.or(b.1)));

@@ -1,0 +1,78 @@
+//! The instruction set the engine's hot loops run with.
+//!
+//! The engine is built for baseline x86-64 (SSE2), so that one binary runs
+//! on any x86-64 machine. Its hottest loop, the pair pass, is compiled a
+//! second time with AVX2 (with BMI1, BMI2, LZCNT and POPCNT: x86-64-v3
+//! without FMA) and chosen at run time where the CPU has them; elsewhere,
+//! and on other architectures, the baseline code runs.
+//!
+//! The results are bitwise the same either way. AVX2 changes how the same
+//! floating-point operations are encoded (three-operand VEX forms, so fewer
+//! register copies and spills) and lets the compiler pack independent
+//! operations into one register; each is still one IEEE-754 operation on
+//! the same operands in the same order. FMA is deliberately left off: Rust
+//! never fuses a·b + c into one rounding on its own, and without the
+//! feature no fused instruction can appear at all, so nothing rounds
+//! differently. `tests` in `world` run both paths and compare the state
+//! bits; [`force_baseline`] lets a benchmark or a test pick the baseline.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static FORCED_BASELINE: AtomicBool = AtomicBool::new(false);
+
+/// Run the baseline code even where the CPU has AVX2 (`false`: choose by
+/// the CPU again). Results do not depend on it; only speed does.
+pub fn force_baseline(on: bool) {
+    FORCED_BASELINE.store(on, Ordering::Relaxed);
+}
+
+/// Whether the hot loops run their AVX2 build now.
+#[inline]
+pub fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        !FORCED_BASELINE.load(Ordering::Relaxed) && detected()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The name of the instruction set the hot loops run with now.
+pub fn active() -> &'static str {
+    if avx2() { "avx2" } else { "baseline" }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn detected() -> bool {
+    static DETECTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DETECTED.get_or_init(|| {
+        std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("bmi1")
+            && std::is_x86_feature_detected!("bmi2")
+            && std::is_x86_feature_detected!("lzcnt")
+            && std::is_x86_feature_detected!("popcnt")
+    })
+}
+
+/// Run `f` compiled for AVX2 where the CPU has it ([`avx2`]), else as
+/// built. `f` is inlined into the AVX2 frame (one call site, marked
+/// `#[inline(always)]` where it is a named function), so the loops inside
+/// it get the AVX2 encoding; what `f` calls through a pointer or `dyn`
+/// (the walls) stays baseline.
+#[inline(always)]
+pub(crate) fn best<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
+        // SAFETY: `avx2` checked every feature `with_avx2` enables.
+        return unsafe { with_avx2(f) };
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
