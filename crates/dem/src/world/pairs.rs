@@ -609,43 +609,49 @@ impl<D: Dim> World<D> {
                 .map(|(b, ((((hb, flb), rf), eb), h2b))| {
                     let mut bad = None;
                     let mut spare = D::V::zero();
-                    for (slot, &(i, k)) in rf
-                        .iter_mut()
-                        .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
-                    {
-                        let o = k as usize - kb[b];
-                        let j = this.nl.j[k as usize] as usize;
-                        let mut opened = 0.0;
-                        let h2 = if SHAPED { &mut h2b[o] } else { &mut spare };
-                        let hit = this.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
-                            i as usize,
-                            j,
-                            &mut hb[o],
-                            h2,
-                            &mut flb[o],
-                            &mut bad,
-                            &mut opened,
-                        );
-                        if PERIODIC && opened != 0.0 {
-                            eb[o].friction = opened;
-                        }
-                        *slot = match hit {
-                            Some(h) => {
-                                if PERIODIC {
-                                    eb[o] = h.energy;
+                    // compiled for AVX2 where the CPU has it (the same bits)
+                    crate::isa::best(
+                        #[inline(always)]
+                        || {
+                            for (slot, &(i, k)) in rf
+                                .iter_mut()
+                                .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
+                            {
+                                let o = k as usize - kb[b];
+                                let j = this.nl.j[k as usize] as usize;
+                                let mut opened = 0.0;
+                                let h2 = if SHAPED { &mut h2b[o] } else { &mut spare };
+                                let hit = this.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
+                                    i as usize,
+                                    j,
+                                    &mut hb[o],
+                                    h2,
+                                    &mut flb[o],
+                                    &mut bad,
+                                    &mut opened,
+                                );
+                                if PERIODIC && opened != 0.0 {
+                                    eb[o].friction = opened;
                                 }
-                                PairForce {
-                                    force: h.force,
-                                    tq_i: h.tq_i,
-                                    tq_j: h.tq_j,
-                                    touching: true,
-                                    first: h.first,
-                                    second: h.second,
-                                }
+                                *slot = match hit {
+                                    Some(h) => {
+                                        if PERIODIC {
+                                            eb[o] = h.energy;
+                                        }
+                                        PairForce {
+                                            force: h.force,
+                                            tq_i: h.tq_i,
+                                            tq_j: h.tq_j,
+                                            touching: true,
+                                            first: h.first,
+                                            second: h.second,
+                                        }
+                                    }
+                                    None => PairForce::default(),
+                                };
                             }
-                            None => PairForce::default(),
-                        };
-                    }
+                        },
+                    );
                     bad
                 })
                 .reduce(|| None, |a, b| a.or(b))
