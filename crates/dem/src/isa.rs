@@ -1,8 +1,9 @@
 //! The instruction set the engine's hot loops run with.
 //!
 //! The engine is built for baseline x86-64 (SSE2), so that one binary runs
-//! on any x86-64 machine. Its hottest loop, the pair pass, is compiled a
-//! second time with AVX2 (with BMI1, BMI2, LZCNT and POPCNT: x86-64-v3
+//! on any x86-64 machine. Its hot loops (the pair pass, the wall and mesh
+//! contacts, the drift and turn, the list build) are compiled a second
+//! time with AVX2 (with BMI1, BMI2, LZCNT and POPCNT: x86-64-v3
 //! without FMA) and chosen at run time where the CPU has them; elsewhere,
 //! and on other architectures, the baseline code runs.
 //!
@@ -13,8 +14,9 @@
 //! the same operands in the same order. FMA is deliberately left off: Rust
 //! never fuses a·b + c into one rounding on its own, and without the
 //! feature no fused instruction can appear at all, so nothing rounds
-//! differently. `tests` in `world` run both paths and compare the state
-//! bits; [`force_baseline`] lets a benchmark or a test pick the baseline.
+//! differently. The engine's tests run both builds and compare the state
+//! bytes (`avx2_and_baseline_builds_give_the_same_bits_*` in `tests/`);
+//! [`force_baseline`] lets a benchmark or a test pick the baseline.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

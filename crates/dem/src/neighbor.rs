@@ -138,8 +138,9 @@ impl CellGrid {
         }
     }
 
-    /// Cells adjacent to (and including) cell `c`.
-    #[inline]
+    /// Cells adjacent to (and including) cell `c`. (Always inlined: the
+    /// list build's AVX2 frame then holds it, see `crate::isa`.)
+    #[inline(always)]
     pub fn for_neighbor_cells(&self, c: usize, dim: usize, mut f: impl FnMut(usize)) {
         let mut coord = [0usize; 3];
         let mut rest = c;

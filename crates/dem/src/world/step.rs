@@ -135,16 +135,22 @@ impl<D: Dim> World<D> {
                 .enumerate()
                 .map(|(c, (oc, wc))| {
                     let mut worst = 0.0f64;
-                    for (o, (ok, &wk)) in oc.iter_mut().zip(wc).enumerate() {
-                        *ok = D::turn(*ok, wk, dt);
-                        let k = c * CHUNK + o;
-                        if sweep && half[k] > 0.0 {
-                            let turn = D::body_axis(*ok) - D::body_axis(orient_ref[k]);
-                            let d =
-                                (x[k] - x_ref[k]).norm2().sqrt() + half[k] * turn.norm2().sqrt();
-                            worst = worst.max(d * d);
-                        }
-                    }
+                    // compiled for AVX2 where the CPU has it (same bits)
+                    crate::isa::best(
+                        #[inline(always)]
+                        || {
+                            for (o, (ok, &wk)) in oc.iter_mut().zip(wc).enumerate() {
+                                *ok = D::turn(*ok, wk, dt);
+                                let k = c * CHUNK + o;
+                                if sweep && half[k] > 0.0 {
+                                    let turn = D::body_axis(*ok) - D::body_axis(orient_ref[k]);
+                                    let d = (x[k] - x_ref[k]).norm2().sqrt()
+                                        + half[k] * turn.norm2().sqrt();
+                                    worst = worst.max(d * d);
+                                }
+                            }
+                        },
+                    );
                     worst
                 })
                 .reduce(|| 0.0, f64::max);

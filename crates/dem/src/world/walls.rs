@@ -109,6 +109,27 @@ impl<D: Dim> World<D> {
         tw: &mut [u8],
         bad: &mut Option<(usize, f64)>,
     ) {
+        // compiled for AVX2 where the CPU has it (the same bits); the
+        // walls' own probes, reached through `dyn Wall`, stay baseline
+        crate::isa::best(
+            #[inline(always)]
+            || self.walls_range_body::<HERTZ>(p0, fb, tb, tch, wc, wc2, tw, bad),
+        )
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn walls_range_body<const HERTZ: bool>(
+        &self,
+        p0: usize,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        tch: &mut [u8],
+        wc: &mut [WallSlot<D>],
+        wc2: &mut [WallSlot<D>],
+        tw: &mut [u8],
+        bad: &mut Option<(usize, f64)>,
+    ) {
         let nw = self.walls.len();
         let len = fb.len();
         let (x, r) = (&self.x, &self.r);
@@ -262,6 +283,25 @@ impl<D: Dim> World<D> {
     /// next keeps its history); forces are added in (wall, feature) order.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn features_range<const HERTZ: bool>(
+        &self,
+        p0: usize,
+        fb: &mut [D::V],
+        tb: &mut [D::A],
+        tch: &mut [u8],
+        fc: &mut [Vec<FeatureContact<D>>],
+        bad: &mut Option<(usize, f64)>,
+    ) {
+        // compiled for AVX2 where the CPU has it (the same bits); the
+        // walls' own probes, reached through `dyn Wall`, stay baseline
+        crate::isa::best(
+            #[inline(always)]
+            || self.features_range_body::<HERTZ>(p0, fb, tb, tch, fc, bad),
+        )
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn features_range_body<const HERTZ: bool>(
         &self,
         p0: usize,
         fb: &mut [D::V],
