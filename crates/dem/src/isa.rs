@@ -78,3 +78,20 @@ pub(crate) fn best<R>(f: impl FnOnce() -> R) -> R {
 fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
+
+/// Run `f` with the AVX2 build and again with the baseline build, for the
+/// tests that compare the two: `Some((avx2, baseline))`, or `None` where the
+/// CPU has no AVX2 (there is one build only, nothing to compare). Sets the
+/// process-wide choice, so a test binary should hold one such test; the
+/// choice goes back to the CPU afterwards.
+pub fn with_each_build<T>(mut f: impl FnMut() -> T) -> Option<(T, T)> {
+    force_baseline(false);
+    if !avx2() {
+        return None;
+    }
+    let fast = f();
+    force_baseline(true);
+    let base = f();
+    force_baseline(false);
+    Some((fast, base))
+}

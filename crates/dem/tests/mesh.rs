@@ -460,14 +460,8 @@ fn a_bed_on_a_rotating_mesh_is_bitwise_the_same_for_1_and_2_threads_and_across_a
 /// this binary that sets the choice.
 #[test]
 fn avx2_and_baseline_builds_give_the_same_bits_on_a_mesh() {
-    dem::isa::force_baseline(false);
-    if !dem::isa::avx2() {
-        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
-        return;
+    match dem::isa::with_each_build(|| bed_on_a_rotating_mesh(1, false)) {
+        Some((fast, base)) => assert!(fast == base, "the AVX2 build changed the state"),
+        None => eprintln!("not testable here: this CPU has no AVX2"),
     }
-    let fast = bed_on_a_rotating_mesh(1, false);
-    dem::isa::force_baseline(true);
-    let base = bed_on_a_rotating_mesh(1, false);
-    dem::isa::force_baseline(false);
-    assert!(fast == base, "the AVX2 build changed the state");
 }

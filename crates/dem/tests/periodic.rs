@@ -497,13 +497,7 @@ fn what_the_cell_cannot_do_is_a_clear_error() {
 /// this binary that sets the choice.
 #[test]
 fn avx2_and_baseline_builds_give_the_same_bits_periodic() {
-    dem::isa::force_baseline(false);
-    if !dem::isa::avx2() {
-        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
-        return;
-    }
-    let run = |baseline: bool| {
-        dem::isa::force_baseline(baseline);
+    let run = || {
         // a dense gas squeezed by the cell's isotropic control: collisions,
         // friction and the cell's affine motion, without waiting for the
         // compaction to settle
@@ -522,8 +516,11 @@ fn avx2_and_baseline_builds_give_the_same_bits_periodic() {
         assert!(touching > 10_000, "the gas must collide ({touching})");
         (w.state_bytes(), w.energy_ledger().unwrap())
     };
-    let (fast, base) = (run(false), run(true));
-    dem::isa::force_baseline(false);
-    assert!(fast.0 == base.0, "the AVX2 build changed the state");
-    assert_eq!(fast.1, base.1);
+    match dem::isa::with_each_build(run) {
+        Some((fast, base)) => {
+            assert!(fast.0 == base.0, "the AVX2 build changed the state");
+            assert_eq!(fast.1, base.1);
+        }
+        None => eprintln!("not testable here: this CPU has no AVX2"),
+    }
 }

@@ -886,14 +886,8 @@ fn random_packing_settles_until_the_kinetic_energy_criterion_holds() {
 /// baseline build. The only test of this binary that sets the choice.
 #[test]
 fn avx2_and_baseline_builds_give_the_same_bits_3d() {
-    dem::isa::force_baseline(false);
-    if !dem::isa::avx2() {
-        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
-        return;
+    match dem::isa::with_each_build(|| run_with_threads(1)) {
+        Some((fast, base)) => assert!(fast == base, "the AVX2 build changed the state"),
+        None => eprintln!("not testable here: this CPU has no AVX2"),
     }
-    let fast = run_with_threads(1);
-    dem::isa::force_baseline(true);
-    let base = run_with_threads(1);
-    dem::isa::force_baseline(false);
-    assert_eq!(fast, base, "the AVX2 build changed the state");
 }

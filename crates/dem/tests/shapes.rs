@@ -475,14 +475,8 @@ fn the_shape_aware_list_keeps_every_touching_pair_of_spinning_rcr() {
 /// the same bits. The only test of this binary that sets the choice.
 #[test]
 fn avx2_and_baseline_builds_give_the_same_bits_for_rcr() {
-    dem::isa::force_baseline(false);
-    if !dem::isa::avx2() {
-        eprintln!("not testable here: this CPU has no AVX2, so both runs are baseline");
-        return;
-    }
     let m = rcr_mass();
-    let run = |baseline: bool| {
-        dem::isa::force_baseline(baseline);
+    let run = || {
         let mut w = world(0.02 * (m / KN).sqrt(), 9.81, 0.5, 0.5);
         w.add_wall(Box::new(Plane::new(v2(0.0, -0.01), v2(0.0, 1.0))), 1);
         gas(&mut w, 3);
@@ -492,7 +486,8 @@ fn avx2_and_baseline_builds_give_the_same_bits_for_rcr() {
         assert!(w.touching_pairs() > 0);
         w.state_bytes()
     };
-    let (fast, base) = (run(false), run(true));
-    dem::isa::force_baseline(false);
-    assert!(fast == base, "the AVX2 build changed the state");
+    match dem::isa::with_each_build(run) {
+        Some((fast, base)) => assert!(fast == base, "the AVX2 build changed the state"),
+        None => eprintln!("not testable here: this CPU has no AVX2"),
+    }
 }

@@ -414,118 +414,95 @@ impl<D: Dim> World<D> {
         crate::isa::best(
             #[inline(always)]
             || {
-                self.rows_local_body::<HERTZ, PERIODIC, SHAPED>(
-                    i0, i1, kbase, hist, hist2, flags, remote, rec, energy, fb, tb, tch, bad,
-                )
-            },
-        )
-    }
-
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn rows_local_body<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
-        &self,
-        i0: usize,
-        i1: usize,
-        kbase: usize,
-        hist: &mut [D::V],
-        hist2: &mut [D::V],
-        flags: &mut [u8],
-        remote: &[PairForce<D>],
-        rec: Option<(&mut [D::V], &mut [D::V])>,
-        energy: &mut [PairEnergy<D>],
-        fb: &mut [D::V],
-        tb: &mut [D::A],
-        tch: &mut [u8],
-        bad: &mut Option<(usize, f64)>,
-    ) {
-        let nl = &self.nl;
-        let k_end = nl.start[i1] as usize;
-        assert!(
-            k_end - kbase <= hist.len()
-                && k_end - kbase <= flags.len()
-                && i1 - i0 <= fb.len()
-                && i1 - i0 <= tb.len()
-                && i1 - i0 <= tch.len()
-                && (!SHAPED || k_end - kbase <= hist2.len())
-        );
-        let mut spare = D::V::zero();
-        let mut rcur = 0usize;
-        let mut rec = rec;
-        for i in i0..i1 {
-            let mut fo = D::V::zero();
-            let mut to = D::A::zero();
-            let mut hit = false;
-            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                let o = k - kbase;
-                // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
-                // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
-                // tch.len() for local pairs.
-                unsafe {
-                    let j = *nl.j.get_unchecked(k) as usize;
-                    if j >= i1 {
-                        let pf = &remote[rcur];
-                        rcur += 1;
-                        if pf.touching {
-                            fo += pf.force;
-                            to += pf.tq_i;
-                            hit = true;
-                        }
-                        continue;
-                    }
-                    let mut opened = 0.0;
-                    let h2 = if SHAPED {
-                        hist2.get_unchecked_mut(o)
-                    } else {
-                        &mut spare
-                    };
-                    let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
-                        i,
-                        j,
-                        hist.get_unchecked_mut(o),
-                        h2,
-                        flags.get_unchecked_mut(o),
-                        bad,
-                        &mut opened,
-                    );
-                    if PERIODIC && opened != 0.0 {
-                        energy[o].friction = opened;
-                    }
-                    if let Some(Hit {
-                        force,
-                        tq_i,
-                        tq_j,
-                        first,
-                        second,
-                        energy: e,
-                    }) = touch
-                    {
-                        if let Some((r, r2)) = rec.as_mut() {
-                            if SHAPED {
-                                r[o] = first;
-                                r2[o] = second;
+                let nl = &self.nl;
+                let k_end = nl.start[i1] as usize;
+                assert!(
+                    k_end - kbase <= hist.len()
+                        && k_end - kbase <= flags.len()
+                        && i1 - i0 <= fb.len()
+                        && i1 - i0 <= tb.len()
+                        && i1 - i0 <= tch.len()
+                        && (!SHAPED || k_end - kbase <= hist2.len())
+                );
+                let mut spare = D::V::zero();
+                let mut rcur = 0usize;
+                let mut rec = rec;
+                for i in i0..i1 {
+                    let mut fo = D::V::zero();
+                    let mut to = D::A::zero();
+                    let mut hit = false;
+                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                        let o = k - kbase;
+                        // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
+                        // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
+                        // tch.len() for local pairs.
+                        unsafe {
+                            let j = *nl.j.get_unchecked(k) as usize;
+                            if j >= i1 {
+                                let pf = &remote[rcur];
+                                rcur += 1;
+                                if pf.touching {
+                                    fo += pf.force;
+                                    to += pf.tq_i;
+                                    hit = true;
+                                }
+                                continue;
+                            }
+                            let mut opened = 0.0;
+                            let h2 = if SHAPED {
+                                hist2.get_unchecked_mut(o)
                             } else {
-                                r[o] = force;
+                                &mut spare
+                            };
+                            let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
+                                i,
+                                j,
+                                hist.get_unchecked_mut(o),
+                                h2,
+                                flags.get_unchecked_mut(o),
+                                bad,
+                                &mut opened,
+                            );
+                            if PERIODIC && opened != 0.0 {
+                                energy[o].friction = opened;
+                            }
+                            if let Some(Hit {
+                                force,
+                                tq_i,
+                                tq_j,
+                                first,
+                                second,
+                                energy: e,
+                            }) = touch
+                            {
+                                if let Some((r, r2)) = rec.as_mut() {
+                                    if SHAPED {
+                                        r[o] = first;
+                                        r2[o] = second;
+                                    } else {
+                                        r[o] = force;
+                                    }
+                                }
+                                if PERIODIC {
+                                    energy[o] = e;
+                                }
+                                fo += force;
+                                to += tq_i;
+                                *fb.get_unchecked_mut(j - i0) -= force;
+                                *tb.get_unchecked_mut(j - i0) += tq_j;
+                                *tch.get_unchecked_mut(j - i0) = 1;
+                                hit = true;
                             }
                         }
-                        if PERIODIC {
-                            energy[o] = e;
-                        }
-                        fo += force;
-                        to += tq_i;
-                        *fb.get_unchecked_mut(j - i0) -= force;
-                        *tb.get_unchecked_mut(j - i0) += tq_j;
-                        *tch.get_unchecked_mut(j - i0) = 1;
-                        hit = true;
+                    }
+                    fb[i - i0] += fo;
+                    tb[i - i0] += to;
+                    if hit {
+                        tch[i - i0] = 1;
                     }
                 }
-            }
-            fb[i - i0] += fo;
-            tb[i - i0] += to;
-            if hit {
-                tch[i - i0] = 1;
-            }
-        }
+            },
+        )
     }
 
     /// Pair forces into `f` and `t`, in parallel over blocks of consecutive

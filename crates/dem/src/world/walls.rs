@@ -113,72 +113,58 @@ impl<D: Dim> World<D> {
         // walls' own probes, reached through `dyn Wall`, stay baseline
         crate::isa::best(
             #[inline(always)]
-            || self.walls_range_body::<HERTZ>(p0, fb, tb, tch, wc, wc2, tw, bad),
-        )
-    }
-
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn walls_range_body<const HERTZ: bool>(
-        &self,
-        p0: usize,
-        fb: &mut [D::V],
-        tb: &mut [D::A],
-        tch: &mut [u8],
-        wc: &mut [WallSlot<D>],
-        wc2: &mut [WallSlot<D>],
-        tw: &mut [u8],
-        bad: &mut Option<(usize, f64)>,
-    ) {
-        let nw = self.walls.len();
-        let len = fb.len();
-        let (x, r) = (&self.x, &self.r);
-        let shaped = self.shaped();
-        for (wi, wall) in self.walls.iter().enumerate() {
-            let cand = &self.wall_cand[wi];
-            let lo = cand.partition_point(|&k| (k as usize) < p0);
-            let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
-            for &k in &cand[lo..hi] {
-                let p = k as usize;
-                let o = p - p0;
-                if shaped && self.half[p] > 0.0 {
-                    let s = o * nw + wi;
-                    let touch = self.end_contacts::<HERTZ>(
-                        p,
-                        wi,
-                        [&mut wc[s], &mut wc2[s]],
-                        (&mut fb[o], &mut tb[o]),
-                        bad,
-                    );
-                    tw[s] = touch as u8;
-                    if touch {
+            || {
+                let nw = self.walls.len();
+                let len = fb.len();
+                let (x, r) = (&self.x, &self.r);
+                let shaped = self.shaped();
+                for (wi, wall) in self.walls.iter().enumerate() {
+                    let cand = &self.wall_cand[wi];
+                    let lo = cand.partition_point(|&k| (k as usize) < p0);
+                    let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
+                    for &k in &cand[lo..hi] {
+                        let p = k as usize;
+                        let o = p - p0;
+                        if shaped && self.half[p] > 0.0 {
+                            let s = o * nw + wi;
+                            let touch = self.end_contacts::<HERTZ>(
+                                p,
+                                wi,
+                                [&mut wc[s], &mut wc2[s]],
+                                (&mut fb[o], &mut tb[o]),
+                                bad,
+                            );
+                            tw[s] = touch as u8;
+                            if touch {
+                                tch[o] = 1;
+                            }
+                            continue;
+                        }
+                        let Some(pr) = wall.probe(x[p], r[p]) else {
+                            if tw[o * nw + wi] != 0 {
+                                tw[o * nw + wi] = 0;
+                                wc[o * nw + wi] = WallSlot::default();
+                            }
+                            continue;
+                        };
+                        let slot = &mut wc[o * nw + wi];
+                        let out = self.wall_contact::<HERTZ>(
+                            p,
+                            wi,
+                            pr.normal,
+                            pr.delta,
+                            &mut slot.hist,
+                            (&mut fb[o], &mut tb[o]),
+                            bad,
+                        );
+                        slot.force = out.force;
+                        slot.flags = 1 | ((out.sliding as u8) << 1);
+                        tw[o * nw + wi] = 1;
                         tch[o] = 1;
                     }
-                    continue;
                 }
-                let Some(pr) = wall.probe(x[p], r[p]) else {
-                    if tw[o * nw + wi] != 0 {
-                        tw[o * nw + wi] = 0;
-                        wc[o * nw + wi] = WallSlot::default();
-                    }
-                    continue;
-                };
-                let slot = &mut wc[o * nw + wi];
-                let out = self.wall_contact::<HERTZ>(
-                    p,
-                    wi,
-                    pr.normal,
-                    pr.delta,
-                    &mut slot.hist,
-                    (&mut fb[o], &mut tb[o]),
-                    bad,
-                );
-                slot.force = out.force;
-                slot.flags = 1 | ((out.sliding as u8) << 1);
-                tw[o * nw + wi] = 1;
-                tch[o] = 1;
-            }
-        }
+            },
+        )
     }
 
     /// One particle–wall contact (either kind of wall): the force law at the
@@ -295,121 +281,109 @@ impl<D: Dim> World<D> {
         // walls' own probes, reached through `dyn Wall`, stay baseline
         crate::isa::best(
             #[inline(always)]
-            || self.features_range_body::<HERTZ>(p0, fb, tb, tch, fc, bad),
-        )
-    }
-
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn features_range_body<const HERTZ: bool>(
-        &self,
-        p0: usize,
-        fb: &mut [D::V],
-        tb: &mut [D::A],
-        tch: &mut [u8],
-        fc: &mut [Vec<FeatureContact<D>>],
-        bad: &mut Option<(usize, f64)>,
-    ) {
-        let (x, r) = (&self.x, &self.r);
-        let mut probes = Vec::new();
-        let mut feats = Vec::new();
-        let mut new: Vec<FeatureContact<D>> = Vec::new();
-        // (scratch of the block, reused by every particle: which old
-        // contacts gave away their spring, which new ones kept their own)
-        let (mut claimed, mut own) = (Vec::new(), Vec::new());
-        for o in 0..fb.len() {
-            let p = p0 + o;
-            let cands = &self.feat_cand[p];
-            if cands.is_empty() {
-                fc[o].clear();
-                continue;
-            }
-            new.clear();
-            // (a periodic cell's affine drift is not in x − x_ref: test all)
-            let moved = if self.cell.is_some() {
-                f64::INFINITY
-            } else {
-                (x[p] - self.x_ref[p]).norm()
-            };
-            let mut i = 0;
-            while i < cands.len() {
-                let wi = cands[i].0;
-                // features that cannot be within r yet are not tested
-                let reach = r[p] + moved + self.wall_moved[wi as usize];
-                feats.clear();
-                while i < cands.len() && cands[i].0 == wi {
-                    if cands[i].2 < reach {
-                        feats.push(cands[i].1);
-                    }
-                    i += 1;
-                }
-                if feats.is_empty() {
-                    continue;
-                }
-                probes.clear();
-                self.walls[wi as usize].probe_features(x[p], r[p], &feats, &mut probes);
-                new.extend(probes.iter().map(|pr| FeatureContact {
-                    wall: wi,
-                    feature: pr.feature,
-                    hist: D::V::zero(),
-                    force: D::V::zero(),
-                    normal: pr.normal,
-                    delta: pr.delta,
-                    sliding: false,
-                }));
-            }
-            let old = &fc[o];
-            if !new.is_empty() && !old.is_empty() {
-                // springs: the same feature first, then an adjacent one
-                claimed.clear();
-                claimed.resize(old.len(), false);
-                own.clear();
-                own.resize(new.len(), false);
-                for (a, c) in new.iter_mut().enumerate() {
-                    if let Some(b) = old
-                        .iter()
-                        .position(|q| q.wall == c.wall && q.feature == c.feature)
-                    {
-                        c.hist = old[b].hist;
-                        claimed[b] = true;
-                        own[a] = true;
-                    }
-                }
-                for (a, c) in new.iter_mut().enumerate() {
-                    if own[a] {
+            || {
+                let (x, r) = (&self.x, &self.r);
+                let mut probes = Vec::new();
+                let mut feats = Vec::new();
+                let mut new: Vec<FeatureContact<D>> = Vec::new();
+                // (scratch of the block, reused by every particle: which old
+                // contacts gave away their spring, which new ones kept their own)
+                let (mut claimed, mut own) = (Vec::new(), Vec::new());
+                for o in 0..fb.len() {
+                    let p = p0 + o;
+                    let cands = &self.feat_cand[p];
+                    if cands.is_empty() {
+                        fc[o].clear();
                         continue;
                     }
-                    let wall = &self.walls[c.wall as usize];
-                    if let Some(b) = (0..old.len()).find(|&b| {
-                        !claimed[b]
-                            && old[b].wall == c.wall
-                            && wall.adjacent(old[b].feature, c.feature)
-                    }) {
-                        c.hist = old[b].hist;
-                        claimed[b] = true;
+                    new.clear();
+                    // (a periodic cell's affine drift is not in x − x_ref: test all)
+                    let moved = if self.cell.is_some() {
+                        f64::INFINITY
+                    } else {
+                        (x[p] - self.x_ref[p]).norm()
+                    };
+                    let mut i = 0;
+                    while i < cands.len() {
+                        let wi = cands[i].0;
+                        // features that cannot be within r yet are not tested
+                        let reach = r[p] + moved + self.wall_moved[wi as usize];
+                        feats.clear();
+                        while i < cands.len() && cands[i].0 == wi {
+                            if cands[i].2 < reach {
+                                feats.push(cands[i].1);
+                            }
+                            i += 1;
+                        }
+                        if feats.is_empty() {
+                            continue;
+                        }
+                        probes.clear();
+                        self.walls[wi as usize].probe_features(x[p], r[p], &feats, &mut probes);
+                        new.extend(probes.iter().map(|pr| FeatureContact {
+                            wall: wi,
+                            feature: pr.feature,
+                            hist: D::V::zero(),
+                            force: D::V::zero(),
+                            normal: pr.normal,
+                            delta: pr.delta,
+                            sliding: false,
+                        }));
                     }
+                    let old = &fc[o];
+                    if !new.is_empty() && !old.is_empty() {
+                        // springs: the same feature first, then an adjacent one
+                        claimed.clear();
+                        claimed.resize(old.len(), false);
+                        own.clear();
+                        own.resize(new.len(), false);
+                        for (a, c) in new.iter_mut().enumerate() {
+                            if let Some(b) = old
+                                .iter()
+                                .position(|q| q.wall == c.wall && q.feature == c.feature)
+                            {
+                                c.hist = old[b].hist;
+                                claimed[b] = true;
+                                own[a] = true;
+                            }
+                        }
+                        for (a, c) in new.iter_mut().enumerate() {
+                            if own[a] {
+                                continue;
+                            }
+                            let wall = &self.walls[c.wall as usize];
+                            if let Some(b) = (0..old.len()).find(|&b| {
+                                !claimed[b]
+                                    && old[b].wall == c.wall
+                                    && wall.adjacent(old[b].feature, c.feature)
+                            }) {
+                                c.hist = old[b].hist;
+                                claimed[b] = true;
+                            }
+                        }
+                    }
+                    for c in new.iter_mut() {
+                        let out = self.wall_contact::<HERTZ>(
+                            p,
+                            c.wall as usize,
+                            c.normal,
+                            c.delta,
+                            &mut c.hist,
+                            (&mut fb[o], &mut tb[o]),
+                            bad,
+                        );
+                        c.force = out.force;
+                        c.sliding = out.sliding;
+                    }
+                    if !new.is_empty() {
+                        tch[o] = 1;
+                    }
+                    // (the particle's own buffer is reused: no allocation per step)
+                    fc[o].clear();
+                    fc[o].extend_from_slice(&new);
                 }
-            }
-            for c in new.iter_mut() {
-                let out = self.wall_contact::<HERTZ>(
-                    p,
-                    c.wall as usize,
-                    c.normal,
-                    c.delta,
-                    &mut c.hist,
-                    (&mut fb[o], &mut tb[o]),
-                    bad,
-                );
-                c.force = out.force;
-                c.sliding = out.sliding;
-            }
-            if !new.is_empty() {
-                tch[o] = 1;
-            }
-            // (the particle's own buffer is reused: no allocation per step)
-            fc[o].clear();
-            fc[o].extend_from_slice(&new);
-        }
+            },
+        )
     }
 
     /// The load of wall `wi`'s contacts at the last force evaluation: forces
