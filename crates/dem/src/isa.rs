@@ -59,10 +59,12 @@ fn detected() -> bool {
 }
 
 /// Run `f` compiled for AVX2 where the CPU has it ([`avx2`]), else as
-/// built. `f` is inlined into the AVX2 frame (one call site, marked
-/// `#[inline(always)]` where it is a named function), so the loops inside
-/// it get the AVX2 encoding; what `f` calls through a pointer or `dyn`
-/// (the walls) stays baseline.
+/// built. Pass the closure marked `#[inline(always)]`
+/// (`best(#[inline(always)] || …)`): only code inlined into the AVX2 frame
+/// gets the AVX2 encoding, and an unmarked closure was compiled apart, as
+/// baseline code (objdump of the drift showed a 14-instruction frame that
+/// only called it). What `f` reaches through a pointer or `dyn` (the walls'
+/// probes) stays baseline too.
 #[inline(always)]
 pub(crate) fn best<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
