@@ -22,6 +22,7 @@ pub mod domain;
 pub mod driver;
 pub mod error;
 pub mod isa;
+pub mod lanes;
 pub mod math;
 pub mod mesh;
 pub mod neighbor;

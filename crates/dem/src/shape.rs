@@ -26,6 +26,13 @@ pub enum Shape {
 /// Sides closer to parallel than this make a two-point contact (spec C.2).
 pub const SIDE_SIDE_DEGREES: f64 = 2.0;
 
+/// The cosine of [`SIDE_SIDE_DEGREES`]: two axes are near parallel when
+/// |cos| of their angle exceeds it (one expression for every kernel).
+#[inline(always)]
+pub(crate) fn side_side_cos() -> f64 {
+    SIDE_SIDE_DEGREES.to_radians().cos()
+}
+
 impl Shape {
     /// The core segment's length (0 for round particles).
     pub fn length(&self) -> f64 {
@@ -179,7 +186,7 @@ pub fn segment_contacts<D: Dim>(
     let mut out = ContactPoints::default();
     if i.half > 0.0 && j.half > 0.0 {
         let b = i.axis.dot(j.axis);
-        if b.abs() > SIDE_SIDE_DEGREES.to_radians().cos() {
+        if b.abs() > side_side_cos() {
             // j's segment projected on i's axis, intersected with i's
             let p0 = (j.center - j.axis * j.half - i.center).dot(i.axis);
             let p1 = (j.center + j.axis * j.half - i.center).dot(i.axis);

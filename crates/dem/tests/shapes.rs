@@ -491,3 +491,73 @@ fn avx2_and_baseline_builds_give_the_same_bits_for_rcr() {
         None => eprintln!("not testable here: this CPU has no AVX2"),
     }
 }
+
+/// The shaped pairs four at a time (`world::shaped`, the pair pass's
+/// default) and one at a time (`World::shaped_kernel`): the same bits, for
+/// the linear law with projected springs and for Hertz with turned springs
+/// and the normal force clipped at zero; a settling mixed heap with
+/// friction, so that pairs stick, slide, open, and touch side by side.
+#[test]
+fn lanes_and_scalar_shaped_kernels_give_the_same_bits() {
+    let m = rcr_mass();
+    let hertz = |w: &mut World<Dim2>| {
+        let mat = Material {
+            density: 1000.0,
+            youngs_modulus: 1e9,
+            poisson_ratio: 0.3,
+        };
+        let mut table = PairTable::new(2);
+        for (a, b) in [(0, 0), (0, 1), (1, 1)] {
+            table.set(a, b, PairParams::hertz(&mat, &mat, 0.5, 0.5));
+        }
+        let cfg = WorldConfig::<Dim2> {
+            contact: ContactOptions {
+                law: dem::LawKind::HertzMindlin,
+                limit_force: true,
+                spring_rotation: dem::contact::SpringRotation::Rotate,
+            },
+            ..w.cfg.clone()
+        };
+        *w = World::new(cfg, table, vec![mat, mat]);
+    };
+    for law in ["linear", "hertz"] {
+        let run = |scalar: bool| {
+            dem::world::force_scalar_shaped(scalar);
+            let mut w = world(0.02 * (m / KN).sqrt(), 9.81, 0.5, 0.5);
+            if law == "hertz" {
+                hertz(&mut w);
+            }
+            w.add_wall(Box::new(Plane::new(v2(0.0, -0.01), v2(0.0, 1.0))), 1);
+            gas(&mut w, 3);
+            let (mut two_point, mut sliding) = (0, 0);
+            for step in 0..8000 {
+                w.step().unwrap();
+                if step % 200 == 0 {
+                    let c = w.contacts();
+                    two_point += c.iter().filter(|c| c.second).count();
+                    sliding += c.iter().filter(|c| c.sliding).count();
+                }
+            }
+            dem::world::force_scalar_shaped(false);
+            (
+                w.state_bytes(),
+                format!("{:?}", w.contacts()),
+                two_point,
+                sliding,
+            )
+        };
+        let (lanes, scalar) = (run(false), run(true));
+        eprintln!(
+            "{law}: {} two-point and {} sliding contacts seen",
+            lanes.2, lanes.3
+        );
+        assert!(
+            lanes.2 > 0 && lanes.3 > 0,
+            "{law}: {} two-point, {} sliding",
+            lanes.2,
+            lanes.3
+        );
+        assert!(lanes.0 == scalar.0, "{law}: the lanes changed the state");
+        assert_eq!(lanes.1, scalar.1, "{law}: the lanes changed the contacts");
+    }
+}

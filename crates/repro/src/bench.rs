@@ -444,10 +444,15 @@ fn shapes(threads: usize, n: usize, steps: u64, settle: u64, no_cache: bool) -> 
         let rate = (n as u64 * steps) as f64 / wall;
         let z = w.contact_counts().iter().map(|&c| c as f64).sum::<f64>() / n as f64;
         println!(
-            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={} rebuilds={rebuilds} isa={}",
+            "bench shapes {name} threads={threads} particles={n} steps={steps} dt={:e} timed_s={wall:.3} contacts_per_particle={z:.2} list_pairs={} rebuilds={rebuilds} isa={} shaped_pairs={}",
             w.dt(),
             w.list_stats().0,
-            dem::isa::active()
+            dem::isa::active(),
+            if dem::world::shaped_lanes_on() {
+                "lanes"
+            } else {
+                "scalar"
+            }
         );
         println!("{name}_particle_steps_per_s={rate:.0}");
         println!("{name}_state_hash={}", store::hash_bytes(&w.state_bytes()));

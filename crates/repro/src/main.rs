@@ -281,6 +281,11 @@ fn main() {
     if std::env::var_os("REPRO_BASELINE_ISA").is_some_and(|v| v == "1") {
         dem::isa::force_baseline(true);
     }
+    // REPRO_SCALAR_SHAPED=1: shaped 2D pairs one at a time instead of four
+    // (the same bits; for benchmarks)
+    if std::env::var_os("REPRO_SCALAR_SHAPED").is_some_and(|v| v == "1") {
+        dem::world::force_scalar_shaped(true);
+    }
     if matches!(
         cli.cmd,
         Cmd::Run { .. } | Cmd::Sim { .. } | Cmd::RunTask { .. }

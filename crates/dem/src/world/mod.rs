@@ -25,6 +25,7 @@
 //! - `neighbors`: Verlet-list rebuild and the spatial re-sort;
 //! - `step`: the velocity-Verlet step and the force evaluation it calls;
 //! - `pairs`: the deterministic parallel pair pass;
+//! - `shaped`: its local rows in a shaped 2D world, four pairs at a time;
 //! - `walls`: wall candidates, wall contacts (one dense slot per (particle,
 //!   analytic wall); any number per particle for meshes), moving walls;
 //! - `observe`: what leaves the engine (particles, contacts, energies, state bytes).
@@ -41,6 +42,7 @@ mod neighbors;
 mod observe;
 mod pairs;
 mod setup;
+mod shaped;
 mod state;
 mod step;
 mod walls;
@@ -49,6 +51,7 @@ pub(crate) use cell::{CellState, PairEnergy};
 pub use observe::{ContactState, ParticleState};
 pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
+pub use shaped::{force_scalar_shaped, lanes_on as shaped_lanes_on};
 pub(crate) use walls::{FeatureContact, WallSlot};
 
 /// How mass and rotational inertia follow from the radius.

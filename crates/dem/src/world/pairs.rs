@@ -146,7 +146,7 @@ impl<D: Dim> World<D> {
     /// the relative velocity includes the cell's affine part G·ℓ.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn pair_kernel<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
+    pub(super) fn pair_kernel<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &self,
         i: usize,
         j: usize,
@@ -278,50 +278,16 @@ impl<D: Dim> World<D> {
         flags: &mut u8,
         bad: &mut Option<(usize, f64)>,
     ) -> Option<Hit<D>> {
+        let Some([bi, bj]) = self.shaped_screen(i, j) else {
+            if *flags != 0 {
+                *flags = 0;
+                *hist = D::V::zero();
+                *hist2 = D::V::zero();
+            }
+            return None;
+        };
         // SAFETY: i and j come from the Verlet list (indices below len());
-        // every per-particle array, the shape ones included in a shaped
-        // world, has len() entries.
-        let (xi, xj, ri, rj) = unsafe {
-            (
-                *self.x.get_unchecked(i),
-                *self.x.get_unchecked(j),
-                *self.r.get_unchecked(i),
-                *self.r.get_unchecked(j),
-            )
-        };
-        // apart while the bounding circles are
-        let d2 = (xi - xj).norm2();
-        let rs = ri + rj;
-        if d2 >= rs * rs {
-            if *flags != 0 {
-                *flags = 0;
-                *hist = D::V::zero();
-                *hist2 = D::V::zero();
-            }
-            return None;
-        }
-        let (bi, bj) = (self.body(i), self.body(j));
-        // apart while a lower bound of the segments' distance exceeds the
-        // caps (thin rcr's bounding circles overlap a lot without touching):
-        // one segment's distance from the other's line is at least the
-        // centre's minus the half length times the sine between the axes
-        let caps = bi.cap + bj.cap;
-        let d = bj.center - bi.center;
-        let sin = D::cross_vv(bj.axis, bi.axis).norm();
-        let line_gap = |a: &Body<D::V>, b: &Body<D::V>| {
-            let perp = D::cross_vv(d, a.axis).norm2();
-            let reach = caps + b.half * sin;
-            perp > reach * reach
-        };
-        if line_gap(&bi, &bj) || line_gap(&bj, &bi) {
-            if *flags != 0 {
-                *flags = 0;
-                *hist = D::V::zero();
-                *hist2 = D::V::zero();
-            }
-            return None;
-        }
-        // SAFETY: as above.
+        // every per-particle array has len() entries.
         let (idi, idj, vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
             (
                 *self.id.get_unchecked(i),
@@ -700,9 +666,15 @@ impl<D: Dim> World<D> {
                         }
                     }
                     let rem = &rf_r[plan.remote_start[b]..plan.remote_start[b + 1]];
-                    this.rows_local::<HERTZ, PERIODIC, SHAPED>(
-                        i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, &mut bad,
-                    );
+                    if SHAPED && !PERIODIC && D::D == 2 && super::shaped::lanes_on() {
+                        this.rows_local_shaped::<HERTZ>(
+                            i0, i1, kb[b], hb, h2b, flb, rem, rec, fb, tb, tch, &mut bad,
+                        );
+                    } else {
+                        this.rows_local::<HERTZ, PERIODIC, SHAPED>(
+                            i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, &mut bad,
+                        );
+                    }
                     if nw > 0 {
                         this.walls_range::<HERTZ>(i0, fb, tb, tch, wsb, ws2b, wtb, &mut badw);
                     }
