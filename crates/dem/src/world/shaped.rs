@@ -54,6 +54,20 @@ fn maybe_side_side<V: Vector>(i: &Body<V>, j: &Body<V>) -> bool {
 /// the window's results stay in L1.
 const WINDOW: usize = 64;
 
+/// What the screen made of a pair of the window.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum Kind {
+    /// Its partner lies in a later block (pass A has it).
+    Remote,
+    /// Two round particles: the scalar kernel, in sweep (3).
+    Round,
+    /// Shaped, screened out: apart.
+    Apart,
+    /// A candidate of one contact point, or of maybe two.
+    One,
+    Two,
+}
+
 /// A local shaped pair that passed the screen: row i, partner j, offset o
 /// of its pair in the block's slices.
 #[derive(Copy, Clone, Debug, Default)]
@@ -520,6 +534,8 @@ impl<D: Dim> World<D> {
                 let mut twos: Vec<Candidate> = Vec::with_capacity(2 * WINDOW);
                 let mut done1: Vec<Evaluated<D>> = Vec::with_capacity(2 * WINDOW);
                 let mut done2: Vec<Evaluated<D>> = Vec::with_capacity(2 * WINDOW);
+                // what (1) found of each pair of the window, in pair order
+                let mut kinds: Vec<Kind> = Vec::with_capacity(4 * WINDOW);
                 let mut spare = D::V::zero();
                 let mut rcur = 0usize;
                 let mut i = i0;
@@ -528,6 +544,7 @@ impl<D: Dim> World<D> {
                     let w0 = i;
                     ones.clear();
                     twos.clear();
+                    kinds.clear();
                     while i < i1 && ones.len() + twos.len() < WINDOW {
                         for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                             let o = k - kbase;
@@ -535,13 +552,13 @@ impl<D: Dim> World<D> {
                             // hist.len(), hist2.len() (asserted above).
                             unsafe {
                                 let j = *nl.j.get_unchecked(k) as usize;
-                                if j >= i1
-                                    || !(*self.half.get_unchecked(i) > 0.0
-                                        || *self.half.get_unchecked(j) > 0.0)
+                                let kind = if j >= i1 {
+                                    Kind::Remote
+                                } else if !(*self.half.get_unchecked(i) > 0.0
+                                    || *self.half.get_unchecked(j) > 0.0)
                                 {
-                                    continue;
-                                }
-                                if let Some([bi, bj]) = self.shaped_screen(i, j) {
+                                    Kind::Round
+                                } else if let Some([bi, bj]) = self.shaped_screen(i, j) {
                                     let c = Candidate {
                                         i: i as u32,
                                         j: j as u32,
@@ -549,14 +566,20 @@ impl<D: Dim> World<D> {
                                     };
                                     if maybe_side_side(&bi, &bj) {
                                         twos.push(c);
+                                        Kind::Two
                                     } else {
                                         ones.push(c);
+                                        Kind::One
                                     }
-                                } else if *flags.get_unchecked(o) != 0 {
-                                    *flags.get_unchecked_mut(o) = 0;
-                                    *hist.get_unchecked_mut(o) = D::V::zero();
-                                    *hist2.get_unchecked_mut(o) = D::V::zero();
-                                }
+                                } else {
+                                    if *flags.get_unchecked(o) != 0 {
+                                        *flags.get_unchecked_mut(o) = 0;
+                                        *hist.get_unchecked_mut(o) = D::V::zero();
+                                        *hist2.get_unchecked_mut(o) = D::V::zero();
+                                    }
+                                    Kind::Apart
+                                };
+                                kinds.push(kind);
                             }
                         }
                         i += 1;
@@ -565,7 +588,6 @@ impl<D: Dim> World<D> {
                     // filled up with copies of the last candidate (a copy
                     // reads the springs its original reads and writes what
                     // it writes; its result is never read)
-                    let (real1, real2) = (ones.len(), twos.len());
                     for (c, done) in [(&mut ones, &mut done1), (&mut twos, &mut done2)] {
                         if let Some(&last) = c.last() {
                             c.resize(c.len().next_multiple_of(4), last);
@@ -581,6 +603,7 @@ impl<D: Dim> World<D> {
                     }
                     // (3) the rows in pair order
                     let (mut next1, mut next2) = (0usize, 0usize);
+                    let kw = nl.start[w0] as usize;
                     for ii in w0..i {
                         let mut fo = D::V::zero();
                         let mut to = D::A::zero();
@@ -591,7 +614,8 @@ impl<D: Dim> World<D> {
                             // tb.len(), tch.len() for local pairs.
                             unsafe {
                                 let j = *nl.j.get_unchecked(k) as usize;
-                                if j >= i1 {
+                                let kind = *kinds.get_unchecked(k - kw);
+                                if kind == Kind::Remote {
                                     let pf = &remote[rcur];
                                     rcur += 1;
                                     if pf.touching {
@@ -601,16 +625,16 @@ impl<D: Dim> World<D> {
                                     }
                                     continue;
                                 }
-                                let shaped = *self.half.get_unchecked(ii) > 0.0
-                                    || *self.half.get_unchecked(j) > 0.0;
-                                let evaluated = if next1 < real1 && ones[next1].o as usize == o {
-                                    next1 += 1;
-                                    Some(&done1[next1 - 1])
-                                } else if next2 < real2 && twos[next2].o as usize == o {
-                                    next2 += 1;
-                                    Some(&done2[next2 - 1])
-                                } else {
-                                    None
+                                let evaluated = match kind {
+                                    Kind::One => {
+                                        next1 += 1;
+                                        Some(done1.get_unchecked(next1 - 1))
+                                    }
+                                    Kind::Two => {
+                                        next2 += 1;
+                                        Some(done2.get_unchecked(next2 - 1))
+                                    }
+                                    _ => None,
                                 };
                                 let touch = if let Some(e) = evaluated {
                                     if let Some(ratio) = e.bad
@@ -626,7 +650,7 @@ impl<D: Dim> World<D> {
                                         second: e.pair.second,
                                         energy: PairEnergy::default(),
                                     })
-                                } else if !shaped {
+                                } else if kind == Kind::Round {
                                     let mut opened = 0.0;
                                     self.pair_kernel::<HERTZ, false, true>(
                                         ii,
