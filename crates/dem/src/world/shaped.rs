@@ -19,8 +19,7 @@
 //! round pairs (disk–disk in a mixture) through the scalar kernel, shaped
 //! ones from (2), everything summed as the serial loop sums it.
 
-use super::pairs::Hit;
-use super::{PairEnergy, PairForce, World};
+use super::{PairForce, World};
 use crate::contact::{ContactOptions, SpringRotation};
 use crate::lanes::{F4, M4, V4};
 use crate::math::{Dim, Vector};
@@ -61,24 +60,24 @@ enum Kind {
     Remote,
     /// Two round particles: the scalar kernel, in sweep (3).
     Round,
-    /// Shaped, screened out: apart.
-    Apart,
-    /// A candidate of one contact point, or of maybe two.
-    One,
-    Two,
+    /// Shaped: a candidate of one contact point or of maybe two, or
+    /// screened out (apart); its result in the window's results either way.
+    Shaped,
 }
 
 /// A local shaped pair that passed the screen: row i, partner j, offset o
-/// of its pair in the block's slices.
+/// of its pair in the block's slices, and s in the window's.
 #[derive(Copy, Clone, Debug, Default)]
 struct Candidate {
     i: u32,
     j: u32,
     o: u32,
+    s: u32,
 }
 
-/// A candidate's result: its pair force (`touching` false when apart) and
-/// the overlap ratio of its first point over the overlap limit, if any.
+/// A candidate's result: its pair force (`touching` false when apart, and
+/// then every force and torque +0) and the overlap ratio of its first point
+/// over the overlap limit, if any.
 #[derive(Copy, Clone, Debug, Default)]
 struct Evaluated<D: Dim> {
     pair: PairForce<D>,
@@ -254,6 +253,15 @@ impl<D: Dim> World<D> {
     /// axes); else both bodies.
     #[inline(always)]
     pub(super) fn shaped_screen(&self, i: usize, j: usize) -> Option<[Body<D::V>; 2]> {
+        let (pass, bodies) = self.screen_bits(i, j);
+        pass.then_some(bodies)
+    }
+
+    /// [`World::shaped_screen`] as a flag beside both bodies, every test
+    /// taken (`&`, not `&&`): in a bed a quarter of the listed pairs fail
+    /// the line gap, in no order a branch predictor could learn.
+    #[inline(always)]
+    fn screen_bits(&self, i: usize, j: usize) -> (bool, [Body<D::V>; 2]) {
         // SAFETY: i and j come from the Verlet list (indices below len());
         // every per-particle array, the shape ones included in a shaped
         // world, has len() entries.
@@ -265,32 +273,23 @@ impl<D: Dim> World<D> {
                 cap: *self.cap.get_unchecked(k),
             }
         };
-        let (xi, xj, ri, rj) = unsafe {
-            (
-                *self.x.get_unchecked(i),
-                *self.x.get_unchecked(j),
-                *self.r.get_unchecked(i),
-                *self.r.get_unchecked(j),
-            )
-        };
-        let d2 = (xi - xj).norm2();
-        let rs = ri + rj;
-        if d2 >= rs * rs {
-            return None;
-        }
+        let (ri, rj) = unsafe { (*self.r.get_unchecked(i), *self.r.get_unchecked(j)) };
         let (bi, bj) = (body(i), body(j));
-        let caps = bi.cap + bj.cap;
         let d = bj.center - bi.center;
+        let rs = ri + rj;
+        // (written as the test it replaces: a NaN distance passes)
+        let circles = !(d.norm2() >= rs * rs);
+        let caps = bi.cap + bj.cap;
         let sin = D::cross_vv(bj.axis, bi.axis).norm();
         let line_gap = |a: &Body<D::V>, b: &Body<D::V>| {
             let perp = D::cross_vv(d, a.axis).norm2();
             let reach = caps + b.half * sin;
             perp > reach * reach
         };
-        if line_gap(&bi, &bj) || line_gap(&bj, &bi) {
-            return None;
-        }
-        Some([bi, bj])
+        (
+            circles & !line_gap(&bi, &bj) & !line_gap(&bj, &bi),
+            [bi, bj],
+        )
     }
 
     /// Four screened candidates `c` through the narrow phase and the
@@ -305,10 +304,9 @@ impl<D: Dim> World<D> {
         hist: &mut [D::V],
         hist2: &mut [D::V],
         flags: &mut [u8],
-        out: &mut [Evaluated<D>],
+        res: &mut [Evaluated<D>],
     ) {
-        let (c, out): (&[Candidate; 4], &mut [Evaluated<D>; 4]) =
-            (c.try_into().unwrap(), out.try_into().unwrap());
+        let c: &[Candidate; 4] = c.try_into().unwrap();
         let (ii, jj, oo): ([usize; 4], [usize; 4], [usize; 4]) = (
             std::array::from_fn(|k| c[k].i as usize),
             std::array::from_fn(|k| c[k].j as usize),
@@ -437,7 +435,8 @@ impl<D: Dim> World<D> {
         };
         let (v1, v2) = (first.valid, second.valid);
         // the first point's sums taken as they are, the second added
-        let sum = |x: F4, y: F4| F4::select(v1, F4::select(v2, x + y, x), y);
+        // (+0 where neither point touches: the walk adds it unasked)
+        let sum = |x: F4, y: F4| F4::select(v1, F4::select(v2, x + y, x), F4::select(v2, y, zero));
         let force = V4 {
             x: sum(l1.force.x, l2.force.x),
             y: sum(l1.force.y, l2.force.y),
@@ -472,7 +471,8 @@ impl<D: Dim> World<D> {
             let over = |on: bool, delta: F4| {
                 (on && delta.0[k] > limit.0[k]).then(|| delta.0[k] / rmin.0[k])
             };
-            out[k] = Evaluated {
+            // SAFETY: s < res.len() (the window's pairs, sized in (1)).
+            *unsafe { res.get_unchecked_mut(c[k].s as usize) } = Evaluated {
                 pair: PairForce {
                     force: lane_v::<D>(force, k),
                     tq_i: lane_a::<D>(tq_i, k),
@@ -529,27 +529,38 @@ impl<D: Dim> World<D> {
                         && i1 - i0 <= tch.len()
                 );
                 let mut rec = rec;
-                // candidates of one contact point, of maybe two
+                // candidates of one contact point, of maybe two (written
+                // ahead of their counts n1, n2: the push is branch-free)
                 let mut ones: Vec<Candidate> = Vec::with_capacity(2 * WINDOW);
                 let mut twos: Vec<Candidate> = Vec::with_capacity(2 * WINDOW);
-                let mut done1: Vec<Evaluated<D>> = Vec::with_capacity(2 * WINDOW);
-                let mut done2: Vec<Evaluated<D>> = Vec::with_capacity(2 * WINDOW);
-                // what (1) found of each pair of the window, in pair order
-                let mut kinds: Vec<Kind> = Vec::with_capacity(4 * WINDOW);
+                // what (1) found of each pair of the window, and each
+                // shaped pair's result, in pair order
+                let mut kinds: Vec<Kind> = Vec::with_capacity(2 * WINDOW);
+                let mut res: Vec<Evaluated<D>> = Vec::with_capacity(2 * WINDOW);
                 let mut spare = D::V::zero();
                 let mut rcur = 0usize;
                 let mut i = i0;
                 while i < i1 {
                     // (1) screen a window of rows
                     let w0 = i;
-                    ones.clear();
-                    twos.clear();
+                    let kw = nl.start[w0] as usize;
+                    let (mut n1, mut n2) = (0usize, 0usize);
                     kinds.clear();
-                    while i < i1 && ones.len() + twos.len() < WINDOW {
-                        for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    res.clear();
+                    while i < i1 && n1 + n2 < WINDOW {
+                        let (k0, k1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
+                        // room for every pair of the row, and the padding
+                        let room = n1.max(n2) + (k1 - k0) + 4;
+                        if ones.len() < room {
+                            ones.resize(room, Candidate::default());
+                            twos.resize(room, Candidate::default());
+                        }
+                        res.resize(k1 - kw, Evaluated::default());
+                        for k in k0..k1 {
                             let o = k - kbase;
                             // SAFETY: j < len() (list invariant); o < flags.len(),
-                            // hist.len(), hist2.len() (asserted above).
+                            // hist.len(), hist2.len() (asserted above); n1, n2
+                            // < ones.len() = twos.len() (the room above).
                             unsafe {
                                 let j = *nl.j.get_unchecked(k) as usize;
                                 let kind = if j >= i1 {
@@ -558,26 +569,26 @@ impl<D: Dim> World<D> {
                                     || *self.half.get_unchecked(j) > 0.0)
                                 {
                                     Kind::Round
-                                } else if let Some([bi, bj]) = self.shaped_screen(i, j) {
+                                } else {
+                                    let (pass, [bi, bj]) = self.screen_bits(i, j);
+                                    let two = pass & maybe_side_side(&bi, &bj);
                                     let c = Candidate {
                                         i: i as u32,
                                         j: j as u32,
                                         o: o as u32,
+                                        s: (k - kw) as u32,
                                     };
-                                    if maybe_side_side(&bi, &bj) {
-                                        twos.push(c);
-                                        Kind::Two
-                                    } else {
-                                        ones.push(c);
-                                        Kind::One
-                                    }
-                                } else {
-                                    if *flags.get_unchecked(o) != 0 {
+                                    *ones.get_unchecked_mut(n1) = c;
+                                    *twos.get_unchecked_mut(n2) = c;
+                                    n1 += (pass & !two) as usize;
+                                    n2 += two as usize;
+                                    if !pass && *flags.get_unchecked(o) != 0 {
                                         *flags.get_unchecked_mut(o) = 0;
                                         *hist.get_unchecked_mut(o) = D::V::zero();
                                         *hist2.get_unchecked_mut(o) = D::V::zero();
                                     }
-                                    Kind::Apart
+                                    // (Apart's result is the default: +0)
+                                    Kind::Shaped
                                 };
                                 kinds.push(kind);
                             }
@@ -587,23 +598,20 @@ impl<D: Dim> World<D> {
                     // (2) the candidates, four at a time; the last four
                     // filled up with copies of the last candidate (a copy
                     // reads the springs its original reads and writes what
-                    // it writes; its result is never read)
-                    for (c, done) in [(&mut ones, &mut done1), (&mut twos, &mut done2)] {
-                        if let Some(&last) = c.last() {
-                            c.resize(c.len().next_multiple_of(4), last);
+                    // it writes, its result into its original's place)
+                    for (c, n) in [(&mut ones, n1), (&mut twos, n2)] {
+                        if n > 0 {
+                            let last = c[n - 1];
+                            c[n..n.next_multiple_of(4)].fill(last);
                         }
-                        done.clear();
-                        done.resize(c.len(), Evaluated::default());
                     }
-                    for (c, e) in ones.chunks_exact(4).zip(done1.chunks_exact_mut(4)) {
-                        self.candidates_lanes::<HERTZ, false>(c, hist, hist2, flags, e);
+                    for c in ones[..n1.next_multiple_of(4)].chunks_exact(4) {
+                        self.candidates_lanes::<HERTZ, false>(c, hist, hist2, flags, &mut res);
                     }
-                    for (c, e) in twos.chunks_exact(4).zip(done2.chunks_exact_mut(4)) {
-                        self.candidates_lanes::<HERTZ, true>(c, hist, hist2, flags, e);
+                    for c in twos[..n2.next_multiple_of(4)].chunks_exact(4) {
+                        self.candidates_lanes::<HERTZ, true>(c, hist, hist2, flags, &mut res);
                     }
                     // (3) the rows in pair order
-                    let (mut next1, mut next2) = (0usize, 0usize);
-                    let kw = nl.start[w0] as usize;
                     for ii in w0..i {
                         let mut fo = D::V::zero();
                         let mut to = D::A::zero();
@@ -611,71 +619,71 @@ impl<D: Dim> World<D> {
                         for k in nl.start[ii] as usize..nl.start[ii + 1] as usize {
                             let o = k - kbase;
                             // SAFETY: as in (1); j − i0 < i1 − i0 ≤ fb.len(),
-                            // tb.len(), tch.len() for local pairs.
+                            // tb.len(), tch.len() for local pairs; k − kw <
+                            // kinds.len() = res.len().
                             unsafe {
                                 let j = *nl.j.get_unchecked(k) as usize;
-                                let kind = *kinds.get_unchecked(k - kw);
-                                if kind == Kind::Remote {
-                                    let pf = &remote[rcur];
-                                    rcur += 1;
-                                    if pf.touching {
-                                        fo += pf.force;
-                                        to += pf.tq_i;
-                                        hit = true;
+                                match *kinds.get_unchecked(k - kw) {
+                                    Kind::Remote => {
+                                        let pf = &remote[rcur];
+                                        rcur += 1;
+                                        if pf.touching {
+                                            fo += pf.force;
+                                            to += pf.tq_i;
+                                            hit = true;
+                                        }
                                     }
-                                    continue;
-                                }
-                                let evaluated = match kind {
-                                    Kind::One => {
-                                        next1 += 1;
-                                        Some(done1.get_unchecked(next1 - 1))
+                                    Kind::Shaped => {
+                                        // Every pair is summed, touching or
+                                        // not, without a branch: an apart
+                                        // pair's +0 leaves each sum's bits
+                                        // as they are, since no sum that
+                                        // starts at +0 and only adds and
+                                        // subtracts is ever −0.
+                                        let e = res.get_unchecked(k - kw);
+                                        if let Some(ratio) = e.bad
+                                            && bad.is_none()
+                                        {
+                                            *bad = Some((ii, ratio));
+                                        }
+                                        let p = &e.pair;
+                                        if let Some((r, r2)) = rec.as_mut()
+                                            && p.touching
+                                        {
+                                            r[o] = p.first;
+                                            r2[o] = p.second;
+                                        }
+                                        fo += p.force;
+                                        to += p.tq_i;
+                                        *fb.get_unchecked_mut(j - i0) -= p.force;
+                                        *tb.get_unchecked_mut(j - i0) += p.tq_j;
+                                        *tch.get_unchecked_mut(j - i0) |= p.touching as u8;
+                                        hit |= p.touching;
                                     }
-                                    Kind::Two => {
-                                        next2 += 1;
-                                        Some(done2.get_unchecked(next2 - 1))
+                                    Kind::Round => {
+                                        let mut opened = 0.0;
+                                        let touch = self.pair_kernel::<HERTZ, false, true>(
+                                            ii,
+                                            j,
+                                            hist.get_unchecked_mut(o),
+                                            &mut spare,
+                                            flags.get_unchecked_mut(o),
+                                            bad,
+                                            &mut opened,
+                                        );
+                                        if let Some(h) = touch {
+                                            if let Some((r, r2)) = rec.as_mut() {
+                                                r[o] = h.first;
+                                                r2[o] = h.second;
+                                            }
+                                            fo += h.force;
+                                            to += h.tq_i;
+                                            *fb.get_unchecked_mut(j - i0) -= h.force;
+                                            *tb.get_unchecked_mut(j - i0) += h.tq_j;
+                                            *tch.get_unchecked_mut(j - i0) = 1;
+                                            hit = true;
+                                        }
                                     }
-                                    _ => None,
-                                };
-                                let touch = if let Some(e) = evaluated {
-                                    if let Some(ratio) = e.bad
-                                        && bad.is_none()
-                                    {
-                                        *bad = Some((ii, ratio));
-                                    }
-                                    e.pair.touching.then_some(Hit {
-                                        force: e.pair.force,
-                                        tq_i: e.pair.tq_i,
-                                        tq_j: e.pair.tq_j,
-                                        first: e.pair.first,
-                                        second: e.pair.second,
-                                        energy: PairEnergy::default(),
-                                    })
-                                } else if kind == Kind::Round {
-                                    let mut opened = 0.0;
-                                    self.pair_kernel::<HERTZ, false, true>(
-                                        ii,
-                                        j,
-                                        hist.get_unchecked_mut(o),
-                                        &mut spare,
-                                        flags.get_unchecked_mut(o),
-                                        bad,
-                                        &mut opened,
-                                    )
-                                } else {
-                                    // screened out in (1)
-                                    None
-                                };
-                                if let Some(h) = touch {
-                                    if let Some((r, r2)) = rec.as_mut() {
-                                        r[o] = h.first;
-                                        r2[o] = h.second;
-                                    }
-                                    fo += h.force;
-                                    to += h.tq_i;
-                                    *fb.get_unchecked_mut(j - i0) -= h.force;
-                                    *tb.get_unchecked_mut(j - i0) += h.tq_j;
-                                    *tch.get_unchecked_mut(j - i0) = 1;
-                                    hit = true;
                                 }
                             }
                         }
