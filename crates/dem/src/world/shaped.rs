@@ -444,32 +444,33 @@ impl<D: Dim> World<D> {
         let (tq_i, tq_j) = (sum(ti1, ti2), sum(tj1, tj2));
         let rmin = capi.min(capj);
         let limit = F4::splat(self.cfg.max_overlap_fraction) * rmin;
+        // what each lane writes, chosen in the lanes (+0 where its point
+        // does not touch): no branch per lane on touching or sliding
+        let none = V4::default();
+        let (spring1, spring2) = (
+            V4::select(v1, l1.spring, none),
+            V4::select(v2, l2.spring, none),
+        );
+        let (first1, second1) = (
+            V4::select(v1, l1.force, none),
+            V4::select(v2, l2.force, none),
+        );
+        let bits = |m: M4, k: usize| (m.0[k] & 1) as u8;
         for k in 0..4 {
             let o = oo[k];
-            let (p1, p2) = (v1.at(k), v2.at(k));
-            let bit = |on: bool, sl: M4, q: u8| {
-                if on {
-                    (1 | ((sl.at(k) as u8) << 1)) << (2 * q)
-                } else {
-                    0
-                }
-            };
+            let (p1, p2) = (bits(v1, k), bits(v2, k));
+            let flag = p1
+                | ((p1 & bits(l1.sliding, k)) << 1)
+                | (p2 << 2)
+                | ((p2 & bits(l2.sliding, k)) << 3);
             // SAFETY: as above.
             unsafe {
-                *hist.get_unchecked_mut(o) = if p1 {
-                    lane_v::<D>(l1.spring, k)
-                } else {
-                    D::V::zero()
-                };
-                *hist2.get_unchecked_mut(o) = if p2 {
-                    lane_v::<D>(l2.spring, k)
-                } else {
-                    D::V::zero()
-                };
-                *flags.get_unchecked_mut(o) = bit(p1, l1.sliding, 0) | bit(p2, l2.sliding, 1);
+                *hist.get_unchecked_mut(o) = lane_v::<D>(spring1, k);
+                *hist2.get_unchecked_mut(o) = lane_v::<D>(spring2, k);
+                *flags.get_unchecked_mut(o) = flag;
             }
-            let over = |on: bool, delta: F4| {
-                (on && delta.0[k] > limit.0[k]).then(|| delta.0[k] / rmin.0[k])
+            let over = |on: u8, delta: F4| {
+                (on != 0 && delta.0[k] > limit.0[k]).then(|| delta.0[k] / rmin.0[k])
             };
             // SAFETY: s < res.len() (the window's pairs, sized in (1)).
             *unsafe { res.get_unchecked_mut(c[k].s as usize) } = Evaluated {
@@ -477,17 +478,9 @@ impl<D: Dim> World<D> {
                     force: lane_v::<D>(force, k),
                     tq_i: lane_a::<D>(tq_i, k),
                     tq_j: lane_a::<D>(tq_j, k),
-                    touching: p1 || p2,
-                    first: if p1 {
-                        lane_v::<D>(l1.force, k)
-                    } else {
-                        D::V::zero()
-                    },
-                    second: if p2 {
-                        lane_v::<D>(l2.force, k)
-                    } else {
-                        D::V::zero()
-                    },
+                    touching: (p1 | p2) != 0,
+                    first: lane_v::<D>(first1, k),
+                    second: lane_v::<D>(second1, k),
                 },
                 bad: over(p1, first.delta).or_else(|| over(p2, second.delta)),
             };
