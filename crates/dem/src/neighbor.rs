@@ -261,7 +261,7 @@ impl VerletList {
                 let lo = c * CHUNK;
                 let hi = ((c + 1) * CHUNK).min(n);
                 let mut counts = Vec::with_capacity(hi - lo);
-                let mut js = Vec::with_capacity((hi - lo) * 8);
+                let mut js: Vec<u32> = Vec::with_capacity((hi - lo) * 8);
                 let mut cand: Vec<Candidate<D::V>> = Vec::with_capacity(128);
                 let mut cand_cell = u32::MAX;
                 // compiled for AVX2 where the CPU has it (the same list)
@@ -294,15 +294,27 @@ impl VerletList {
                             }
                             let xi = x[i];
                             let ri = r[i] + skin;
+                            // every candidate is written at the row's end and
+                            // kept by advancing the length when it is a partner:
+                            // no branch on the test, which the predictor cannot
+                            // learn (about one candidate in ten passes)
+                            js.reserve(cand.len());
+                            let mut len = js.len();
+                            let out = js.as_mut_ptr();
                             for c in &cand {
-                                if c.j as usize <= i {
-                                    continue;
-                                }
                                 let cut = ri + c.r;
-                                if image(xi - c.x).norm2() < cut * cut && keep(i, c.j as usize) {
-                                    js.push(c.j);
-                                }
+                                let near =
+                                    (c.j as usize > i) & (image(xi - c.x).norm2() < cut * cut);
+                                // (`keep` is only asked about near pairs)
+                                let partner = near && keep(i, c.j as usize);
+                                // SAFETY: len < before + cand.len() ≤ capacity
+                                // (reserved above): one write per candidate
+                                unsafe { out.add(len).write(c.j) };
+                                len += partner as usize;
                             }
+                            // SAFETY: the first len entries are written (the
+                            // row's partners, after the earlier rows')
+                            unsafe { js.set_len(len) };
                             // sorted rows: the serial summation order, and history
                             // lookup by binary search
                             js[before..].sort_unstable();
