@@ -299,7 +299,7 @@ impl VerletList {
                             // no branch on the test, which the predictor cannot
                             // learn (about one candidate in ten passes)
                             js.reserve(cand.len());
-                            let mut len = js.len();
+                            let mut len = before;
                             let out = js.as_mut_ptr();
                             for c in &cand {
                                 let cut = ri + c.r;
