@@ -48,6 +48,11 @@ pub trait Vector:
     fn is_finite(self) -> bool {
         (0..Self::N).all(|k| self.get(k).is_finite())
     }
+    /// The components of `s` laid out flat, `N` per vector (the layout
+    /// vectors have in memory).
+    fn flat(s: &[Self]) -> &[f64];
+    /// [`Vector::flat`], writable.
+    fn flat_mut(s: &mut [Self]) -> &mut [f64];
 }
 
 impl Vector for f64 {
@@ -76,6 +81,12 @@ impl Vector for f64 {
     fn to3(self) -> [f64; 3] {
         [0.0, 0.0, self]
     }
+    fn flat(s: &[Self]) -> &[f64] {
+        s
+    }
+    fn flat_mut(s: &mut [Self]) -> &mut [f64] {
+        s
+    }
 }
 
 impl Vector for Vector2<f64> {
@@ -98,6 +109,12 @@ impl Vector for Vector2<f64> {
     fn to3(self) -> [f64; 3] {
         [self.x, self.y, 0.0]
     }
+    fn flat(s: &[Self]) -> &[f64] {
+        bytemuck::cast_slice(s)
+    }
+    fn flat_mut(s: &mut [Self]) -> &mut [f64] {
+        bytemuck::cast_slice_mut(s)
+    }
 }
 
 impl Vector for Vector3<f64> {
@@ -119,6 +136,12 @@ impl Vector for Vector3<f64> {
     }
     fn to3(self) -> [f64; 3] {
         [self.x, self.y, self.z]
+    }
+    fn flat(s: &[Self]) -> &[f64] {
+        bytemuck::cast_slice(s)
+    }
+    fn flat_mut(s: &mut [Self]) -> &mut [f64] {
+        bytemuck::cast_slice_mut(s)
     }
 }
 

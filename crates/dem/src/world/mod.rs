@@ -24,6 +24,7 @@
 //! - `limits`: critical time step and stability limit;
 //! - `neighbors`: Verlet-list rebuild and the spatial re-sort;
 //! - `step`: the velocity-Verlet step and the force evaluation it calls;
+//! - `drift`: the step's half kicks and drift, over flat components;
 //! - `pairs`: the deterministic parallel pair pass;
 //! - `shaped`: its local rows in a shaped 2D world, four pairs at a time;
 //! - `walls`: wall candidates, wall contacts (one dense slot per (particle,
@@ -37,6 +38,7 @@ use crate::neighbor::VerletList;
 use crate::wall::Wall;
 
 mod cell;
+mod drift;
 mod limits;
 mod neighbors;
 mod observe;

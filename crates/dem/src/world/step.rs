@@ -2,6 +2,7 @@
 //! evaluation, and the blow-up checks.
 
 use super::World;
+use super::drift::{Drift, drift_chunk};
 use crate::contact::LawKind;
 use crate::error::DemError;
 use crate::math::{Dim, Vector};
@@ -44,15 +45,15 @@ impl<D: Dim> World<D> {
         }
         let walls_moved = self.wall_moved.iter().any(|&m| m > 0.5 * self.skin);
         let dt = self.cfg.dt;
-        let half = 0.5 * dt;
         let g = self.cfg.gravity;
         let mut skin_half2 = 0.25 * self.skin * self.skin;
         // periodic cell: deform it (affine drift below), and the list stays
         // valid while 2 max|u| + e·cutoff < skin (see `crate::domain`)
-        let mut affine: Option<([f64; 3], D::V)> = None;
+        let mut scale = [1.0; 3];
+        let mut grad = [0.0; 3];
+        let mut affine = false;
         if let Some(c) = self.cell.as_mut() {
             let mut stretch = 0.0f64;
-            let mut scale = [1.0; 3];
             for k in 0..D::D {
                 c.lengths[k] *= 1.0 + c.grad[k] * dt;
                 scale[k] = c.lengths[k] / c.ref_lengths[k];
@@ -61,62 +62,44 @@ impl<D: Dim> World<D> {
             c.update_inverse();
             let room = 0.5 * (self.skin - stretch * c.cutoff);
             skin_half2 = if room > 0.0 { room * room } else { -1.0 };
-            affine = Some((c.grad, D::V::from_fn(|k| scale[k])));
+            grad = c.grad;
+            affine = true;
         }
+        let drift = Drift::new(dt, D::D, g.to3(), grad, scale);
         // 1. (the previous step's pending second half kick, then) half kick + drift
         let pending = self.kick_pending;
         self.kick_pending = false;
         let (x, v, w, f, t) = (&mut self.x, &mut self.v, &mut self.w, &self.f, &self.t);
         let (inv_m, inv_i, x_ref) = (&self.inv_m, &self.inv_i, &self.x_ref);
+        let drift = &drift;
         let (moved, bad): (f64, Option<usize>) = x
             .par_chunks_mut(CHUNK)
             .zip(v.par_chunks_mut(CHUNK))
             .zip(w.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, ((xc, vc), wc))| {
-                let base = c * CHUNK;
-                let mut worst = 0.0f64;
-                let mut bad = None;
-                // the chunk's slices of the read-only arrays, of the chunk's
-                // length: indexing them needs no bounds check per particle
-                let len = xc.len();
-                let (fc, tc) = (&f[base..base + len], &t[base..base + len]);
-                let (imc, iic) = (&inv_m[base..base + len], &inv_i[base..base + len]);
-                let xrc = &x_ref[base..base + len];
-                let (vc, wc) = (&mut vc[..len], &mut wc[..len]);
+                let r = c * CHUNK..c * CHUNK + xc.len();
+                let (fc, tc, xrc) = (&f[r.clone()], &t[r.clone()], &x_ref[r.clone()]);
+                let (imc, iic) = (&inv_m[r.clone()], &inv_i[r.clone()]);
                 // the loop compiled for AVX2 where the CPU has it (same bits)
-                crate::isa::best(
+                let (worst, bad) = crate::isa::best(
                     #[inline(always)]
-                    || {
-                        for o in 0..len {
-                            let k = base + o;
-                            if pending {
-                                vc[o] += (fc[o] * imc[o] + g) * half;
-                                wc[o] += tc[o] * (iic[o] * half);
-                            }
-                            vc[o] += (fc[o] * imc[o] + g) * half;
-                            wc[o] += tc[o] * (iic[o] * half);
-                            let d2 = match affine {
-                                None => {
-                                    xc[o] += vc[o] * dt;
-                                    (xc[o] - xrc[o]).norm2()
-                                }
-                                Some((grad, scale)) => {
-                                    let a = D::V::from_fn(|q| grad[q] * xc[o].get(q));
-                                    xc[o] += (vc[o] + a) * dt;
-                                    (xc[o] - D::V::from_fn(|q| xrc[o].get(q) * scale.get(q)))
-                                        .norm2()
-                                }
-                            };
-                            if !d2.is_finite() {
-                                bad.get_or_insert(k);
-                            } else if d2 > worst {
-                                worst = d2;
-                            }
-                        }
+                    || match (pending, affine) {
+                        (true, false) => drift_chunk::<D::V, D::A, true, false>(
+                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
+                        ),
+                        (false, false) => drift_chunk::<D::V, D::A, false, false>(
+                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
+                        ),
+                        (true, true) => drift_chunk::<D::V, D::A, true, true>(
+                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
+                        ),
+                        (false, true) => drift_chunk::<D::V, D::A, false, true>(
+                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
+                        ),
                     },
                 );
-                (worst, bad)
+                (worst, bad.map(|o| r.start + o))
             })
             .reduce(|| (0.0, None), |a, b| (a.0.max(b.0), a.1.or(b.1)));
         // the orientation turns with the half-kicked ω, as x moves with v;
@@ -125,7 +108,7 @@ impl<D: Dim> World<D> {
         // it turns): the list holds its pairs while that stays below skin/2
         let mut swept = 0.0f64;
         if std::mem::size_of::<D::Orient>() > 0 {
-            let sweep = self.shaped() && affine.is_none();
+            let sweep = self.shaped() && !affine;
             let (w, x, x_ref, half) = (&self.w, &self.x, &self.x_ref, &self.half);
             let orient_ref = &self.orient_ref;
             swept = self
