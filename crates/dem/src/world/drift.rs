@@ -123,6 +123,31 @@ pub(super) fn drift_chunk<V: Vector, A: Vector, const PENDING: bool, const AFFIN
     out
 }
 
+/// [`drift_chunk`] with its switches chosen at run time (inlined into the
+/// caller's frame, so into its AVX2 build: see `crate::isa::best`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn drift_chunk_with<V: Vector, A: Vector>(
+    pending: bool,
+    affine: bool,
+    c: &Drift,
+    x: &mut [V],
+    v: &mut [V],
+    w: &mut [A],
+    f: &[V],
+    t: &[A],
+    inv_m: &[f64],
+    inv_i: &[f64],
+    x_ref: &[V],
+) -> (f64, Option<usize>) {
+    match (pending, affine) {
+        (true, false) => drift_chunk::<V, A, true, false>(c, x, v, w, f, t, inv_m, inv_i, x_ref),
+        (false, false) => drift_chunk::<V, A, false, false>(c, x, v, w, f, t, inv_m, inv_i, x_ref),
+        (true, true) => drift_chunk::<V, A, true, true>(c, x, v, w, f, t, inv_m, inv_i, x_ref),
+        (false, true) => drift_chunk::<V, A, false, true>(c, x, v, w, f, t, inv_m, inv_i, x_ref),
+    }
+}
+
 /// `P` particles from `p0` (`P` ≤ [`GROUP`]); `out`: the chunk's largest
 /// d² so far and its first non-finite particle.
 #[inline(always)]
@@ -251,31 +276,6 @@ mod tests {
         (worst, bad)
     }
 
-    /// `drift_chunk` with its switches chosen at run time.
-    #[inline(always)]
-    fn run<V: Vector, A: Vector>(
-        pending: bool,
-        affine: bool,
-        c: &Drift,
-        x: &mut [V],
-        v: &mut [V],
-        w: &mut [A],
-        (f, t, inv_m, inv_i, x_ref): (&[V], &[A], &[f64], &[f64], &[V]),
-    ) -> (f64, Option<usize>) {
-        match (pending, affine) {
-            (true, false) => {
-                drift_chunk::<V, A, true, false>(c, x, v, w, f, t, inv_m, inv_i, x_ref)
-            }
-            (false, false) => {
-                drift_chunk::<V, A, false, false>(c, x, v, w, f, t, inv_m, inv_i, x_ref)
-            }
-            (true, true) => drift_chunk::<V, A, true, true>(c, x, v, w, f, t, inv_m, inv_i, x_ref),
-            (false, true) => {
-                drift_chunk::<V, A, false, true>(c, x, v, w, f, t, inv_m, inv_i, x_ref)
-            }
-        }
-    }
-
     fn bits<V: Vector>(s: &[V]) -> Vec<u64> {
         V::flat(s).iter().map(|c| c.to_bits()).collect()
     }
@@ -318,14 +318,18 @@ mod tests {
             for avx2 in [false, true] {
                 let (mut x2, mut v2, mut w2) = (x.clone(), v.clone(), w.clone());
                 let (xs, vs, ws) = (&mut x2, &mut v2, &mut w2);
-                let args = (&f[..], &t[..], &inv_m[..], &inv_i[..], &x_ref[..]);
+                let on = affine.is_some();
                 let got = if avx2 {
                     crate::isa::best(
                         #[inline(always)]
-                        || run(pending, affine.is_some(), &c, xs, vs, ws, args),
+                        || {
+                            drift_chunk_with(
+                                pending, on, &c, xs, vs, ws, &f, &t, &inv_m, &inv_i, &x_ref,
+                            )
+                        },
                     )
                 } else {
-                    run(pending, affine.is_some(), &c, xs, vs, ws, args)
+                    drift_chunk_with(pending, on, &c, xs, vs, ws, &f, &t, &inv_m, &inv_i, &x_ref)
                 };
                 let case = format!("n={n} pending={pending} affine={affine:?} avx2={avx2}");
                 assert_eq!(got.0.to_bits(), want.0.to_bits(), "{case}: largest d²");

@@ -2,7 +2,7 @@
 //! evaluation, and the blow-up checks.
 
 use super::World;
-use super::drift::{Drift, drift_chunk};
+use super::drift::{Drift, drift_chunk_with};
 use crate::contact::LawKind;
 use crate::error::DemError;
 use crate::math::{Dim, Vector};
@@ -84,20 +84,7 @@ impl<D: Dim> World<D> {
                 // the loop compiled for AVX2 where the CPU has it (same bits)
                 let (worst, bad) = crate::isa::best(
                     #[inline(always)]
-                    || match (pending, affine) {
-                        (true, false) => drift_chunk::<D::V, D::A, true, false>(
-                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
-                        ),
-                        (false, false) => drift_chunk::<D::V, D::A, false, false>(
-                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
-                        ),
-                        (true, true) => drift_chunk::<D::V, D::A, true, true>(
-                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
-                        ),
-                        (false, true) => drift_chunk::<D::V, D::A, false, true>(
-                            drift, xc, vc, wc, fc, tc, imc, iic, xrc,
-                        ),
-                    },
+                    || drift_chunk_with(pending, affine, drift, xc, vc, wc, fc, tc, imc, iic, xrc),
                 );
                 (worst, bad.map(|o| r.start + o))
             })
