@@ -77,47 +77,14 @@ pub(super) fn drift_chunk<V: Vector, A: Vector, const PENDING: bool, const AFFIN
             && inv_i.len() == n
     );
     let mut out = (0.0f64, None);
-    let (nv, na) = (V::N, A::N);
-    // groups of GROUP particles, then the rest one by one; each gets its
-    // arrays as separate slices of constant length (separate arguments: the
-    // compiler knows they do not overlap, and packs the components)
+    // groups of GROUP particles, then the rest one by one
     let mut p = 0;
     while p + GROUP <= n {
-        let (rv, ra, rp) = (
-            p * nv..(p + GROUP) * nv,
-            p * na..(p + GROUP) * na,
-            p..p + GROUP,
-        );
-        group::<V, A, PENDING, AFFINE, GROUP>(
-            c,
-            &mut x[rv.clone()],
-            &mut v[rv.clone()],
-            &mut w[ra.clone()],
-            &f[rv.clone()],
-            &t[ra],
-            &inv_m[rp.clone()],
-            &inv_i[rp],
-            &x_ref[rv],
-            p,
-            &mut out,
-        );
+        group::<V, A, PENDING, AFFINE, GROUP>(c, x, v, w, f, t, inv_m, inv_i, x_ref, p, &mut out);
         p += GROUP;
     }
     while p < n {
-        let (rv, ra) = (p * nv..(p + 1) * nv, p * na..(p + 1) * na);
-        group::<V, A, PENDING, AFFINE, 1>(
-            c,
-            &mut x[rv.clone()],
-            &mut v[rv.clone()],
-            &mut w[ra.clone()],
-            &f[rv.clone()],
-            &t[ra],
-            &inv_m[p..p + 1],
-            &inv_i[p..p + 1],
-            &x_ref[rv],
-            p,
-            &mut out,
-        );
+        group::<V, A, PENDING, AFFINE, 1>(c, x, v, w, f, t, inv_m, inv_i, x_ref, p, &mut out);
         p += 1;
     }
     out
@@ -148,8 +115,11 @@ pub(super) fn drift_chunk_with<V: Vector, A: Vector>(
     }
 }
 
-/// `P` particles from `p0` (`P` ≤ [`GROUP`]); `out`: the chunk's largest
-/// d² so far and its first non-finite particle.
+/// `P` particles from `p0` (`P` ≤ [`GROUP`]) of the chunk's flat arrays;
+/// `out`: the chunk's largest d² so far and its first non-finite particle.
+/// The arrays come as separate arguments, so the compiler knows they do
+/// not overlap and packs the components (held in a struct, they stayed
+/// scalar).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn group<V: Vector, A: Vector, const PENDING: bool, const AFFINE: bool, const P: usize>(
@@ -166,15 +136,12 @@ fn group<V: Vector, A: Vector, const PENDING: bool, const AFFINE: bool, const P:
     out: &mut (f64, Option<usize>),
 ) {
     let (nv, na) = (V::N, A::N);
-    // of constant length: the loops below index them unchecked
-    let (x, v, f, x_ref) = (
-        &mut x[..P * nv],
-        &mut v[..P * nv],
-        &f[..P * nv],
-        &x_ref[..P * nv],
-    );
-    let (w, t) = (&mut w[..P * na], &t[..P * na]);
-    let (inv_m, inv_i) = (&inv_m[..P], &inv_i[..P]);
+    // the group's slices, of constant length: the loops below index them
+    // unchecked
+    let (x, v) = (&mut x[p0 * nv..][..P * nv], &mut v[p0 * nv..][..P * nv]);
+    let (f, x_ref) = (&f[p0 * nv..][..P * nv], &x_ref[p0 * nv..][..P * nv]);
+    let (w, t) = (&mut w[p0 * na..][..P * na], &t[p0 * na..][..P * na]);
+    let (inv_m, inv_i) = (&inv_m[p0..][..P], &inv_i[p0..][..P]);
     // the per-particle factors and the per-component constants spread
     // over the group's components, so that the loops below are plain
     // element-wise loops over whole registers

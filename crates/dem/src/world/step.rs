@@ -51,7 +51,6 @@ impl<D: Dim> World<D> {
         // valid while 2 max|u| + e·cutoff < skin (see `crate::domain`)
         let mut scale = [1.0; 3];
         let mut grad = [0.0; 3];
-        let mut affine = false;
         if let Some(c) = self.cell.as_mut() {
             let mut stretch = 0.0f64;
             for k in 0..D::D {
@@ -63,8 +62,8 @@ impl<D: Dim> World<D> {
             let room = 0.5 * (self.skin - stretch * c.cutoff);
             skin_half2 = if room > 0.0 { room * room } else { -1.0 };
             grad = c.grad;
-            affine = true;
         }
+        let affine = self.cell.is_some();
         let drift = Drift::new(dt, D::D, g.to3(), grad, scale);
         // 1. (the previous step's pending second half kick, then) half kick + drift
         let pending = self.kick_pending;
