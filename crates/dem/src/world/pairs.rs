@@ -140,15 +140,62 @@ impl BlockPlan {
     }
 }
 
+/// What the round pair kernel reads of the world, taken once per pass:
+/// the arrays as slices and the constants as values held in locals. Read
+/// through `&World` inside the pair loop, each slice's pointer and the row's
+/// own position were loaded again for every pair (the compiler cannot tell
+/// that the pass's stores to springs and forces leave them alone), which
+/// put two dependent loads before every pair's distance test.
+#[derive(Clone, Copy)]
+pub(super) struct RoundView<'a, D: Dim> {
+    x: &'a [D::V],
+    r: &'a [f64],
+    v: &'a [D::V],
+    w: &'a [D::A],
+    inv_m: &'a [f64],
+    species: &'a [u32],
+    table: &'a crate::contact::PairTable,
+    contact: crate::contact::ContactOptions,
+    dt: f64,
+    max_overlap_fraction: f64,
+}
+
+impl<'a, D: Dim> RoundView<'a, D> {
+    #[inline(always)]
+    pub(super) fn of(w: &'a World<D>) -> Self {
+        RoundView {
+            x: &w.x,
+            r: &w.r,
+            v: &w.v,
+            w: &w.w,
+            inv_m: &w.inv_m,
+            species: &w.species,
+            table: &w.table,
+            contact: w.cfg.contact,
+            dt: w.cfg.dt,
+            max_overlap_fraction: w.cfg.max_overlap_fraction,
+        }
+    }
+
+    /// Position and radius of particle `i` (a row's own, read once per row).
+    #[inline(always)]
+    pub(super) fn row(&self, i: usize) -> (D::V, f64) {
+        (self.x[i], self.r[i])
+    }
+}
+
 impl<D: Dim> World<D> {
     /// The pair kernel for pair (i, j) with its spring `hist` and `flags`;
-    /// `None` when apart. `PERIODIC`: the separation is the minimum image and
-    /// the relative velocity includes the cell's affine part G·ℓ.
+    /// `None` when apart. `(xi, ri)` is `view.row(i)`, read by the caller
+    /// once for the whole row. `PERIODIC`: the separation is the minimum
+    /// image and the relative velocity includes the cell's affine part G·ℓ.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub(super) fn pair_kernel<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
         &self,
+        view: &RoundView<'_, D>,
         i: usize,
+        (xi, ri): (D::V, f64),
         j: usize,
         hist: &mut D::V,
         hist2: &mut D::V,
@@ -162,14 +209,7 @@ impl<D: Dim> World<D> {
         if SHAPED && (self.half[i] > 0.0 || self.half[j] > 0.0) {
             return self.shaped_kernel::<HERTZ>(i, j, hist, hist2, flags, bad);
         }
-        let (xi, xj, ri, rj) = unsafe {
-            (
-                *self.x.get_unchecked(i),
-                *self.x.get_unchecked(j),
-                *self.r.get_unchecked(i),
-                *self.r.get_unchecked(j),
-            )
-        };
+        let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
         let mut d = xi - xj;
         if PERIODIC && let Some(c) = &self.cell {
             d = c.image::<D>(d);
@@ -185,11 +225,11 @@ impl<D: Dim> World<D> {
                     // SAFETY: as above.
                     let (si, sj) = unsafe {
                         (
-                            *self.species.get_unchecked(i) as usize,
-                            *self.species.get_unchecked(j) as usize,
+                            *view.species.get_unchecked(i) as usize,
+                            *view.species.get_unchecked(j) as usize,
                         )
                     };
-                    *opened = 0.5 * self.table.get(si, sj).kt * hist.norm2();
+                    *opened = 0.5 * view.table.get(si, sj).kt * hist.norm2();
                 }
                 *flags = 0;
                 *hist = D::V::zero();
@@ -200,7 +240,7 @@ impl<D: Dim> World<D> {
         let nrm = d * (1.0 / dist);
         let delta = rs - dist;
         let rmin = ri.min(rj);
-        if delta > self.cfg.max_overlap_fraction * rmin && bad.is_none() {
+        if delta > view.max_overlap_fraction * rmin && bad.is_none() {
             *bad = Some((i, delta / rmin));
         }
         let ai = ri - 0.5 * delta;
@@ -208,21 +248,21 @@ impl<D: Dim> World<D> {
         // SAFETY: as above.
         let (vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
             (
-                *self.v.get_unchecked(i),
-                *self.v.get_unchecked(j),
-                *self.w.get_unchecked(i),
-                *self.w.get_unchecked(j),
-                *self.inv_m.get_unchecked(i),
-                *self.inv_m.get_unchecked(j),
-                *self.species.get_unchecked(i) as usize,
-                *self.species.get_unchecked(j) as usize,
+                *view.v.get_unchecked(i),
+                *view.v.get_unchecked(j),
+                *view.w.get_unchecked(i),
+                *view.w.get_unchecked(j),
+                *view.inv_m.get_unchecked(i),
+                *view.inv_m.get_unchecked(j),
+                *view.species.get_unchecked(i) as usize,
+                *view.species.get_unchecked(j) as usize,
             )
         };
         let mut vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
         if PERIODIC && let Some(c) = &self.cell {
             vc += c.affine::<D>(d);
         }
-        let p = self.table.get(si, sj);
+        let p = view.table.get(si, sj);
         let input = ContactInput::<D> {
             n: nrm,
             delta,
@@ -230,7 +270,7 @@ impl<D: Dim> World<D> {
             mstar: 1.0 / (mi + mj),
             rstar: if HERTZ { ri * rj / rs } else { 0.0 },
         };
-        let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, hist);
+        let out = contact_force::<D, HERTZ>(p, &view.contact, view.dt, &input, hist);
         *flags = 1 | ((out.sliding as u8) << 1);
         let nxft = D::cross_vv(nrm, out.ft);
         Some(Hit {
@@ -380,8 +420,10 @@ impl<D: Dim> World<D> {
         crate::isa::best(
             #[inline(always)]
             || {
-                let nl = &self.nl;
-                let k_end = nl.start[i1] as usize;
+                // the list's two arrays as slices in locals, for the same
+                // reason as the view's
+                let (start, js) = (&self.nl.start[..], &self.nl.j[..]);
+                let k_end = start[i1] as usize;
                 assert!(
                     k_end - kbase <= hist.len()
                         && k_end - kbase <= flags.len()
@@ -393,17 +435,19 @@ impl<D: Dim> World<D> {
                 let mut spare = D::V::zero();
                 let mut rcur = 0usize;
                 let mut rec = rec;
+                let view = RoundView::of(self);
                 for i in i0..i1 {
+                    let row = view.row(i);
                     let mut fo = D::V::zero();
                     let mut to = D::A::zero();
                     let mut hit = false;
-                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    for k in start[i] as usize..start[i + 1] as usize {
                         let o = k - kbase;
                         // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
                         // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
                         // tch.len() for local pairs.
                         unsafe {
-                            let j = *nl.j.get_unchecked(k) as usize;
+                            let j = *js.get_unchecked(k) as usize;
                             if j >= i1 {
                                 let pf = &remote[rcur];
                                 rcur += 1;
@@ -421,7 +465,9 @@ impl<D: Dim> World<D> {
                                 &mut spare
                             };
                             let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
+                                &view,
                                 i,
+                                row,
                                 j,
                                 hist.get_unchecked_mut(o),
                                 h2,
@@ -552,6 +598,7 @@ impl<D: Dim> World<D> {
                 .map(|(b, ((((hb, flb), rf), eb), h2b))| {
                     let mut bad = None;
                     let mut spare = D::V::zero();
+                    let view = RoundView::of(this);
                     // compiled for AVX2 where the CPU has it (the same bits)
                     crate::isa::best(
                         #[inline(always)]
@@ -565,7 +612,9 @@ impl<D: Dim> World<D> {
                                 let mut opened = 0.0;
                                 let h2 = if SHAPED { &mut h2b[o] } else { &mut spare };
                                 let hit = this.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
+                                    &view,
                                     i as usize,
+                                    view.row(i as usize),
                                     j,
                                     &mut hb[o],
                                     h2,

@@ -522,6 +522,8 @@ impl<D: Dim> World<D> {
                         && i1 - i0 <= tch.len()
                 );
                 let mut rec = rec;
+                // what the round pairs' kernel reads, taken once
+                let view = super::pairs::RoundView::of(self);
                 // candidates of one contact point, of maybe two (written
                 // ahead of their counts n1, n2: the push is branch-free)
                 let mut ones: Vec<Candidate> = Vec::with_capacity(2 * WINDOW);
@@ -656,7 +658,9 @@ impl<D: Dim> World<D> {
                                     Kind::Round => {
                                         let mut opened = 0.0;
                                         let touch = self.pair_kernel::<HERTZ, false, true>(
+                                            &view,
                                             ii,
+                                            view.row(ii),
                                             j,
                                             hist.get_unchecked_mut(o),
                                             &mut spare,
