@@ -64,9 +64,21 @@ pub(crate) struct BlockPlan {
     /// seen from the partner's side, by block, then particle, then pair index.
     pub incoming: Vec<(u32, u32)>,
     pub incoming_start: Vec<usize>,
+    /// Pass A's work items: `remote[chunk_start[c]..chunk_start[c + 1]]`,
+    /// of about equal length (the blocks' own shares are not: the last
+    /// block has none, and the pairs crossing a bound gather in the first).
+    pub chunk_start: Vec<usize>,
+    /// Where each chunk's pairs lie in the pair arrays: 0, then the first
+    /// pair index of each chunk, then one past the last chunk's last pair
+    /// (pair indices ascend along `remote`, so the chunks' ranges are
+    /// disjoint: the pair arrays split at these bounds, the first piece
+    /// unused).
+    pub chunk_pairs: Vec<usize>,
     /// Zeros, one per entry of `kb`: the block bounds of an empty ledger
     /// (open worlds), kept here so the pair pass allocates nothing per step.
     pub no_ledger: Vec<usize>,
+    /// The same for `chunk_pairs`.
+    pub no_chunk_ledger: Vec<usize>,
 }
 
 impl BlockPlan {
@@ -127,10 +139,22 @@ impl BlockPlan {
             }
             incoming_start.push(incoming.len());
         }
+        let chunks = nblocks.min(remote.len());
+        let chunk_start: Vec<usize> = (0..=chunks)
+            .map(|c| remote.len() * c / chunks.max(1))
+            .collect();
+        let mut chunk_pairs = vec![0];
+        chunk_pairs.extend(chunk_start[..chunks].iter().map(|&r| remote[r].1 as usize));
+        if let Some(&(_, k)) = remote.last() {
+            chunk_pairs.push(k as usize + 1);
+        }
         BlockPlan {
             blocks,
             pb,
             no_ledger: vec![0; kb.len()],
+            no_chunk_ledger: vec![0; chunk_pairs.len()],
+            chunk_start,
+            chunk_pairs,
             kb,
             remote,
             remote_start,
@@ -584,18 +608,27 @@ impl<D: Dim> World<D> {
             }
             out
         }
-        // pass A: remote pairs
+        // pass A: remote pairs, in chunks of about equal length (each
+        // pair's evaluation is its own, so any split gives the same bits)
         let bad_a = if plan.remote.is_empty() {
             None
         } else {
-            split_blocks(&mut hist, kb)
+            let cp = &plan.chunk_pairs;
+            let energy_chunks: &[usize] = if PERIODIC { cp } else { &plan.no_chunk_ledger };
+            let shaped_chunks: &[usize] = if SHAPED { cp } else { &plan.no_chunk_ledger };
+            // (the first piece of each split lies before the first chunk)
+            fn pieces<T>(mut v: Vec<T>) -> Vec<T> {
+                v.remove(0);
+                v
+            }
+            pieces(split_blocks(&mut hist, cp))
                 .into_par_iter()
-                .zip(split_blocks(&mut flags, kb))
-                .zip(split_blocks(&mut remote_force, &plan.remote_start))
-                .zip(split_blocks(&mut energy, energy_bounds))
-                .zip(split_blocks(&mut hist2, shaped_bounds))
+                .zip(pieces(split_blocks(&mut flags, cp)))
+                .zip(split_blocks(&mut remote_force, &plan.chunk_start))
+                .zip(pieces(split_blocks(&mut energy, energy_chunks)))
+                .zip(pieces(split_blocks(&mut hist2, shaped_chunks)))
                 .enumerate()
-                .map(|(b, ((((hb, flb), rf), eb), h2b))| {
+                .map(|(c, ((((hb, flb), rf), eb), h2b))| {
                     let mut bad = None;
                     let mut spare = D::V::zero();
                     let view = RoundView::of(this);
@@ -605,9 +638,9 @@ impl<D: Dim> World<D> {
                         || {
                             for (slot, &(i, k)) in rf
                                 .iter_mut()
-                                .zip(&plan.remote[plan.remote_start[b]..plan.remote_start[b + 1]])
+                                .zip(&plan.remote[plan.chunk_start[c]..plan.chunk_start[c + 1]])
                             {
-                                let o = k as usize - kb[b];
+                                let o = k as usize - cp[c + 1];
                                 let j = this.nl.j[k as usize] as usize;
                                 let mut opened = 0.0;
                                 let h2 = if SHAPED { &mut h2b[o] } else { &mut spare };
