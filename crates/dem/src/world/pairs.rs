@@ -66,7 +66,7 @@ pub(crate) struct BlockPlan {
     pub incoming_start: Vec<usize>,
     /// Pass A's work items: `remote[chunk_start[c]..chunk_start[c + 1]]`,
     /// of about equal length (the blocks' own shares are not: the last
-    /// block has none, and the pairs crossing a bound gather in the first).
+    /// block has none).
     pub chunk_start: Vec<usize>,
     /// Where each chunk's pairs lie in the pair arrays: 0, then the first
     /// pair index of each chunk, then one past the last chunk's last pair
