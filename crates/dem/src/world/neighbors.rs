@@ -143,8 +143,9 @@ impl<D: Dim> World<D> {
         self.skin = self.effective_skin();
         let cell = 2.0 * self.r_max() + self.skin;
         self.wrap_into_cell();
-        let mass: f64 = self.inv_m.iter().map(|m| 1.0 / m).sum();
-        if let Some(c) = self.cell.as_mut() {
+        if self.cell.is_some() {
+            let mass: f64 = self.inv_m.iter().map(|m| 1.0 / m).sum();
+            let c = self.cell.as_mut().expect("a periodic cell");
             c.cutoff = cell;
             c.mass = mass;
         }
@@ -242,14 +243,23 @@ impl<D: Dim> World<D> {
                 })
                 .collect()
         };
-        drop((old_nl, old_hist, old_flags, old_hist2, old_of));
-        let mut hist2 = if shaped {
-            vec![D::V::zero(); nl.pairs()]
-        } else {
-            vec![]
-        };
-        let mut hist = vec![D::V::zero(); nl.pairs()];
-        let mut flags = vec![0u8; nl.pairs()];
+        drop((old_nl, old_of));
+        // the new springs and flags in the old ones' allocations, cleared,
+        // where they are large enough (else fresh ones, the old dropped
+        // first, as before): no fresh pages for the kernel to fault in and
+        // zero at every rebuild
+        fn cleared<T: Copy>(mut v: Vec<T>, len: usize, zero: T) -> Vec<T> {
+            if v.capacity() < len {
+                drop(v);
+                return vec![zero; len];
+            }
+            v.clear();
+            v.resize(len, zero);
+            v
+        }
+        let mut hist2 = cleared(old_hist2, if shaped { nl.pairs() } else { 0 }, D::V::zero());
+        let mut hist = cleared(old_hist, nl.pairs(), D::V::zero());
+        let mut flags = cleared(old_flags, nl.pairs(), 0u8);
         for (k, h, h2, fl) in moved.into_iter().flatten() {
             hist[k] = h;
             flags[k] = fl;
