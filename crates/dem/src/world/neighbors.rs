@@ -246,8 +246,8 @@ impl<D: Dim> World<D> {
         drop((old_nl, old_of));
         // the new springs and flags in the old ones' allocations, cleared,
         // where they are large enough (else fresh ones, the old dropped
-        // first, as before): no fresh pages for the kernel to fault in and
-        // zero at every rebuild
+        // first, as before) instead of 1.5 MB of fresh zeroed springs at
+        // every rebuild of the Hooke drum
         fn cleared<T: Copy>(mut v: Vec<T>, len: usize, zero: T) -> Vec<T> {
             if v.capacity() < len {
                 drop(v);
