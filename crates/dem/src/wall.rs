@@ -77,6 +77,22 @@ pub trait Wall<D: Dim>: Send + Sync + std::fmt::Debug {
             }
         }
     }
+    /// Contacts of the particles `cand` (indices into `x` and `r`): pushes
+    /// `(position in cand, probe)` for each touching one, in order. One
+    /// dynamic call per run of candidates, as [`Wall::probe_batch`].
+    fn probe_indexed(
+        &self,
+        cand: &[u32],
+        x: &[D::V],
+        r: &[f64],
+        hits: &mut Vec<(u32, WallProbe<D>)>,
+    ) {
+        for (q, &k) in cand.iter().enumerate() {
+            if let Some(p) = self.probe(x[k as usize], r[k as usize]) {
+                hits.push((q as u32, p));
+            }
+        }
+    }
     /// Velocity of the wall surface at point `x`.
     fn velocity_at(&self, x: D::V) -> D::V;
     /// Move the wall for the step from `t` to `t + dt` (rigid analytic walls: no-op).

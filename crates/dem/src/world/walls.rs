@@ -118,11 +118,18 @@ impl<D: Dim> World<D> {
                 let len = fb.len();
                 let (x, r) = (&self.x, &self.r);
                 let shaped = self.shaped();
+                // the round candidates' probes, one dynamic call per wall
+                let mut hits = Vec::new();
                 for (wi, wall) in self.walls.iter().enumerate() {
                     let cand = &self.wall_cand[wi];
                     let lo = cand.partition_point(|&k| (k as usize) < p0);
                     let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
-                    for &k in &cand[lo..hi] {
+                    hits.clear();
+                    if !shaped {
+                        wall.probe_indexed(&cand[lo..hi], x, r, &mut hits);
+                    }
+                    let mut next = hits.iter().peekable();
+                    for (q, &k) in cand[lo..hi].iter().enumerate() {
                         let p = k as usize;
                         let o = p - p0;
                         if shaped && self.half[p] > 0.0 {
@@ -140,7 +147,12 @@ impl<D: Dim> World<D> {
                             }
                             continue;
                         }
-                        let Some(pr) = wall.probe(x[p], r[p]) else {
+                        let probe = if shaped {
+                            wall.probe(x[p], r[p])
+                        } else {
+                            next.next_if(|h| h.0 as usize == q).map(|h| h.1)
+                        };
+                        let Some(pr) = probe else {
                             if tw[o * nw + wi] != 0 {
                                 tw[o * nw + wi] = 0;
                                 wc[o * nw + wi] = WallSlot::default();
