@@ -143,11 +143,9 @@ impl<D: Dim> World<D> {
         self.skin = self.effective_skin();
         let cell = 2.0 * self.r_max() + self.skin;
         self.wrap_into_cell();
-        if self.cell.is_some() {
-            let mass: f64 = self.inv_m.iter().map(|m| 1.0 / m).sum();
-            let c = self.cell.as_mut().expect("a periodic cell");
+        if let Some(c) = self.cell.as_mut() {
             c.cutoff = cell;
-            c.mass = mass;
+            c.mass = self.inv_m.iter().map(|m| 1.0 / m).sum();
         }
         let mut grid = self.grid_of(&self.x, cell);
         let resort = self.cfg.resort_every > 0 && self.rebuilds % self.cfg.resort_every as u64 == 0;

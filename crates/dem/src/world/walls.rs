@@ -118,20 +118,22 @@ impl<D: Dim> World<D> {
                 let len = fb.len();
                 let (x, r) = (&self.x, &self.r);
                 let shaped = self.shaped();
-                // the round candidates' probes, one dynamic call per wall
+                // every candidate's probe, one dynamic call per wall (an
+                // elongated particle's is not used: its ends are probed
+                // apart), into one buffer reserved once per call
                 let mut hits = Vec::new();
                 for (wi, wall) in self.walls.iter().enumerate() {
                     let cand = &self.wall_cand[wi];
                     let lo = cand.partition_point(|&k| (k as usize) < p0);
                     let hi = cand.partition_point(|&k| (k as usize) < p0 + len);
                     hits.clear();
-                    if !shaped {
-                        wall.probe_indexed(&cand[lo..hi], x, r, &mut hits);
-                    }
+                    hits.reserve(hi - lo);
+                    wall.probe_indexed(&cand[lo..hi], x, r, &mut hits);
                     let mut next = hits.iter().peekable();
                     for (q, &k) in cand[lo..hi].iter().enumerate() {
                         let p = k as usize;
                         let o = p - p0;
+                        let probe = next.next_if(|h| h.0 as usize == q).map(|h| h.1);
                         if shaped && self.half[p] > 0.0 {
                             let s = o * nw + wi;
                             let touch = self.end_contacts::<HERTZ>(
@@ -147,11 +149,6 @@ impl<D: Dim> World<D> {
                             }
                             continue;
                         }
-                        let probe = if shaped {
-                            wall.probe(x[p], r[p])
-                        } else {
-                            next.next_if(|h| h.0 as usize == q).map(|h| h.1)
-                        };
                         let Some(pr) = probe else {
                             if tw[o * nw + wi] != 0 {
                                 tw[o * nw + wi] = 0;
