@@ -233,6 +233,25 @@ impl<D: Dim> World<D> {
         if SHAPED && (self.half[i] > 0.0 || self.half[j] > 0.0) {
             return self.shaped_kernel::<HERTZ>(i, j, hist, hist2, flags, bad);
         }
+        // A pair that did not touch at the last evaluation (flags 0) is
+        // left after the distance test alone. The branch on the flags is
+        // the one whose outcome follows no pattern, and the flags arrive
+        // with the list's own stream, so it resolves a few cycles after it
+        // is met; the distance tests behind it almost always go the way
+        // the flags say (a contact opens or closes rarely), where a branch
+        // on the distance alone waited for the partner's position and the
+        // sum of squares before a misprediction showed.
+        if *flags == 0 {
+            let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
+            let mut d = xi - xj;
+            if PERIODIC && let Some(c) = &self.cell {
+                d = c.image::<D>(d);
+            }
+            let rs = ri + rj;
+            if d.norm2() >= rs * rs {
+                return None;
+            }
+        }
         let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
         let mut d = xi - xj;
         if PERIODIC && let Some(c) = &self.cell {
