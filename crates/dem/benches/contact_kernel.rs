@@ -21,6 +21,7 @@ fn contacts(n: usize) -> Vec<ContactInput<Dim3>> {
                 vc: Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.1,
                 mstar: 5e-6,
                 rstar: 5e-4,
+                slid: false,
             }
         })
         .collect()

@@ -213,6 +213,10 @@ pub struct ContactInput<D: Dim> {
     pub mstar: f64,
     /// Effective radius (Hertz only).
     pub rstar: f64,
+    /// Whether the contact slid at its last evaluation (false for a new
+    /// one): which compiled copy of the law runs ([`contact_force`]), never
+    /// the result.
+    pub slid: bool,
 }
 
 /// Result of the kernel: the force on i, its tangential part, and flags.
@@ -234,8 +238,41 @@ pub struct ContactOutput<D: Dim> {
 /// The contact kernel shared by particle–particle and particle–wall contacts.
 /// Updates the tangential spring `xi` in place (LIGGGHTS order: increment,
 /// then project onto the current tangent plane).
+///
+/// The law is compiled twice, for contacts that slid at their last
+/// evaluation (`c.slid`) and for those that did not: the same operations,
+/// in two copies whose Coulomb branches each expect their own outcome, and
+/// the choice between them is made at the start, from a flag the caller
+/// has at hand. Whether a contact slides is known only at the end of its
+/// chain (sqrt(d²), 1/|d|, the spring, |F_s|²); in one shared copy that
+/// late branch went either way with no pattern the predictor could learn,
+/// and each misprediction threw away the following contacts' work already
+/// under way (BENCHMARKS.md, session 19).
 #[inline(always)]
 pub fn contact_force<D: Dim, const HERTZ: bool>(
+    p: &PairParams,
+    opts: &ContactOptions,
+    dt: f64,
+    c: &ContactInput<D>,
+    xi: &mut D::V,
+) -> ContactOutput<D> {
+    if c.slid {
+        contact_law::<D, HERTZ, true>(p, opts, dt, c, xi)
+    } else {
+        contact_law::<D, HERTZ, false>(p, opts, dt, c, xi)
+    }
+}
+
+/// Marks the way a branch of the law is not expected to go (a call the
+/// two copies of [`contact_law`] make on opposite sides, so they stay two).
+#[cold]
+#[inline(never)]
+fn unexpected() {}
+
+/// [`contact_force`]'s law, its Coulomb branch expecting sliding (`SLID`)
+/// or sticking.
+#[inline(always)]
+fn contact_law<D: Dim, const HERTZ: bool, const SLID: bool>(
     p: &PairParams,
     opts: &ContactOptions,
     dt: f64,
@@ -280,6 +317,9 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
     let cap = p.mu * fnm.abs();
     let normal_damping = -(fnm - kn * c.delta) * vn * dt;
     let (ft, sliding, friction, damping) = if fs2 > cap * cap {
+        if !SLID {
+            unexpected();
+        }
         let fsm = fs2.sqrt();
         let ft = fs * (cap / fsm);
         // work of the capped force over the slip |Δs| = (|F_s| − μF_n)/k_t
@@ -291,6 +331,9 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
         s = spring;
         (ft, true, shed, normal_damping)
     } else {
+        if SLID {
+            unexpected();
+        }
         (
             fs - vt * gt,
             false,
@@ -313,6 +356,73 @@ pub fn contact_force<D: Dim, const HERTZ: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The two compiled copies of the law ([`contact_force`]) give the
+    /// same bits, sliding or not, whichever the hint: random contacts of
+    /// both laws in 2D and 3D, with springs from nothing to far past the
+    /// Coulomb cap, each run with `slid` false and true.
+    #[test]
+    fn the_law_gives_the_same_bits_whatever_the_hint() {
+        use crate::math::{Dim2, Dim3};
+        fn check<D: Dim, const HERTZ: bool>(rng: &mut crate::rng::Rng, p: &PairParams) {
+            let (mut slides, mut sticks) = (0, 0);
+            for _ in 0..2000 {
+                let v = |rng: &mut crate::rng::Rng, s: f64| D::V::from_fn(|_| s * rng.normal());
+                let n = v(rng, 1.0);
+                let n = n * (1.0 / n.norm2().sqrt());
+                let scale = 10f64.powf(rng.range(-9.0, -3.0));
+                let xi0 = v(rng, scale);
+                let mut c = ContactInput::<D> {
+                    n,
+                    delta: 1e-5 * (1.0 + rng.uniform()),
+                    vc: v(rng, 0.1),
+                    mstar: 5e-6,
+                    rstar: 5e-4,
+                    slid: false,
+                };
+                let opts = ContactOptions::default();
+                let (mut a, mut b) = (xi0, xi0);
+                let oa = contact_force::<D, HERTZ>(p, &opts, 1e-5, &c, &mut a);
+                c.slid = true;
+                let ob = contact_force::<D, HERTZ>(p, &opts, 1e-5, &c, &mut b);
+                let bits = |x: D::V| (0..D::V::N).map(|k| x.get(k).to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(a), bits(b), "spring");
+                assert_eq!(bits(oa.force), bits(ob.force), "force");
+                assert_eq!(bits(oa.ft), bits(ob.ft), "tangential force");
+                assert_eq!(oa.sliding, ob.sliding);
+                for (x, y) in [
+                    (oa.fn_mag, ob.fn_mag),
+                    (oa.friction, ob.friction),
+                    (oa.damping, ob.damping),
+                    (oa.stiffness, ob.stiffness),
+                ] {
+                    assert_eq!(x.to_bits(), y.to_bits());
+                }
+                if oa.sliding {
+                    slides += 1;
+                } else {
+                    sticks += 1;
+                }
+            }
+            // both branches taken often
+            assert!(
+                slides > 200 && sticks > 200,
+                "{slides} sliding, {sticks} sticking"
+            );
+        }
+        let mut rng = crate::rng::Rng::new(19);
+        let lin = PairParams::linear(1e3, 290.0, 0.71, 0.5, TangentialDamping::FromKt);
+        let m = Material {
+            density: 2500.0,
+            youngs_modulus: 5e8,
+            poisson_ratio: 0.3,
+        };
+        let hz = PairParams::hertz(&m, &m, 0.71, 0.5);
+        check::<Dim3, false>(&mut rng, &lin);
+        check::<Dim3, true>(&mut rng, &hz);
+        check::<Dim2, false>(&mut rng, &lin);
+        check::<Dim2, true>(&mut rng, &hz);
+    }
 
     #[test]
     fn damping_ratio_table_of_spec() {
@@ -351,6 +461,7 @@ mod tests {
             vc: Vector2::zeros(),
             mstar: 1.0,
             rstar: 0.0,
+            slid: false,
         };
         let xi0 = Vector2::new(0.0, 1e-4);
         for (rot, len) in [

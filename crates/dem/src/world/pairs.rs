@@ -312,6 +312,7 @@ impl<D: Dim> World<D> {
             vc,
             mstar: 1.0 / (mi + mj),
             rstar: if HERTZ { ri * rj / rs } else { 0.0 },
+            slid: *flags & 2 != 0,
         };
         let out = contact_force::<D, HERTZ>(p, &view.contact, view.dt, &input, hist);
         *flags = 1 | ((out.sliding as u8) << 1);
@@ -386,6 +387,8 @@ impl<D: Dim> World<D> {
             )
         };
         let points = segment_contacts::<D>(&bi, &bj, idi < idj);
+        // (bit 1 + 2q: point q slid at the last evaluation)
+        let slid = *flags;
         let mstar = 1.0 / (mi + mj);
         let rstar = bi.cap * bj.cap / (bi.cap + bj.cap);
         let p = self.table.get(si, sj);
@@ -412,6 +415,7 @@ impl<D: Dim> World<D> {
                 vc,
                 mstar,
                 rstar: if HERTZ { rstar } else { 0.0 },
+                slid: slid & (2 << (2 * q)) != 0,
             };
             let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, h);
             fl |= (1 | ((out.sliding as u8) << 1)) << (2 * q);

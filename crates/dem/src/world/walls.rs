@@ -162,6 +162,7 @@ impl<D: Dim> World<D> {
                             wi,
                             pr.normal,
                             pr.delta,
+                            slot.flags & 2 != 0,
                             &mut slot.hist,
                             (&mut fb[o], &mut tb[o]),
                             bad,
@@ -188,6 +189,7 @@ impl<D: Dim> World<D> {
         wi: usize,
         normal: D::V,
         delta: f64,
+        slid: bool,
         hist: &mut D::V,
         (f, t): (&mut D::V, &mut D::A),
         bad: &mut Option<(usize, f64)>,
@@ -208,6 +210,7 @@ impl<D: Dim> World<D> {
             vc,
             mstar: 1.0 / self.inv_m[p],
             rstar: r[p],
+            slid,
         };
         let out = contact_force::<D, HERTZ>(par, &self.cfg.contact, self.cfg.dt, &input, hist);
         *f += out.force;
@@ -253,6 +256,7 @@ impl<D: Dim> World<D> {
                 vc,
                 mstar: 1.0 / self.inv_m[p],
                 rstar: cap,
+                slid: slot.flags & 2 != 0,
             };
             let out = contact_force::<D, HERTZ>(
                 par,
@@ -352,6 +356,7 @@ impl<D: Dim> World<D> {
                                 .position(|q| q.wall == c.wall && q.feature == c.feature)
                             {
                                 c.hist = old[b].hist;
+                                c.sliding = old[b].sliding;
                                 claimed[b] = true;
                                 own[a] = true;
                             }
@@ -367,6 +372,7 @@ impl<D: Dim> World<D> {
                                     && wall.adjacent(old[b].feature, c.feature)
                             }) {
                                 c.hist = old[b].hist;
+                                c.sliding = old[b].sliding;
                                 claimed[b] = true;
                             }
                         }
@@ -377,6 +383,9 @@ impl<D: Dim> World<D> {
                             c.wall as usize,
                             c.normal,
                             c.delta,
+                            // (whether the spring it carries slid: a new
+                            // contact's is false)
+                            c.sliding,
                             &mut c.hist,
                             (&mut fb[o], &mut tb[o]),
                             bad,
