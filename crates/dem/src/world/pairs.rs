@@ -241,23 +241,23 @@ impl<D: Dim> World<D> {
         // the flags say (a contact opens or closes rarely), where a branch
         // on the distance alone waited for the partner's position and the
         // sum of squares before a misprediction showed.
-        if *flags == 0 {
+        // (the separation x_i − x_j, r_j and r_i + r_j; computed on both
+        // sides of the branch, once after inlining)
+        let separation = || {
             let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
             let mut d = xi - xj;
             if PERIODIC && let Some(c) = &self.cell {
                 d = c.image::<D>(d);
             }
-            let rs = ri + rj;
+            (d, rj, ri + rj)
+        };
+        if *flags == 0 {
+            let (d, _, rs) = separation();
             if d.norm2() >= rs * rs {
                 return None;
             }
         }
-        let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
-        let mut d = xi - xj;
-        if PERIODIC && let Some(c) = &self.cell {
-            d = c.image::<D>(d);
-        }
-        let rs = ri + rj;
+        let (d, rj, rs) = separation();
         let d2 = d.norm2();
         if d2 >= rs * rs {
             if *flags != 0 {
