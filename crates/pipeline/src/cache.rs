@@ -667,8 +667,13 @@ impl Lock {
     /// an error naming the holder; an empty or unreadable lock file, or one
     /// held by a dead process on this host (kill -9), is taken over, with a
     /// notice.
+    ///
+    /// Holding it, the store then removes what writes killed mid-way left
+    /// ([`Cache::sweep_dead_writes`]).
     pub fn acquire(cache: &Cache) -> Result<Lock, LockError> {
-        Lock::at(cache.dir.join("lock"))
+        let lock = Lock::at(cache.dir.join("lock"))?;
+        cache.sweep_dead_writes();
+        Ok(lock)
     }
 
     /// Take the lock file `path` (see [`Lock::acquire`]).
@@ -789,6 +794,53 @@ pub fn write_atomic_unique(dest: &Path, bytes: &[u8]) -> Result<(), store::Store
         let _ = std::fs::remove_file(&tmp);
         io(e)
     })
+}
+
+/// The store's subdirectories that [`write_atomic_unique`] writes into.
+const UNIQUE_WRITE_DIRS: [&str; 4] = ["tasks", "last", "index", "slurm"];
+
+/// Whether `name` is the temporary file of a [`write_atomic_unique`] of a
+/// process of this host that no longer runs: a write killed between its
+/// create and its rename (`.{name}.{host}.{pid}.{seq}.tmp`). Files of
+/// other hosts are never stale from here: nothing says whether their
+/// process still runs.
+pub fn dead_write(name: &str) -> bool {
+    let Some(rest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else {
+        return false;
+    };
+    let mut it = rest.rsplitn(3, '.');
+    let (Some(seq), Some(pid), Some(head)) = (it.next(), it.next(), it.next()) else {
+        return false;
+    };
+    let Ok(pid) = pid.parse::<u32>() else {
+        return false;
+    };
+    seq.parse::<u64>().is_ok() && head.ends_with(&format!(".{}", hostname())) && !process_alive(pid)
+}
+
+impl Cache {
+    /// Remove the temporary files of writes killed mid-way ([`dead_write`])
+    /// from the directories the store writes records and tables into
+    /// (called with the store's lock held: [`Lock::acquire`]). A process
+    /// killed between a record's create and its rename left one, which no
+    /// reader takes for a record but which stayed for good. Returns how
+    /// many were removed.
+    pub fn sweep_dead_writes(&self) -> usize {
+        let mut removed = 0;
+        for sub in UNIQUE_WRITE_DIRS {
+            let Ok(rd) = std::fs::read_dir(self.dir.join(sub)) else {
+                continue;
+            };
+            for e in rd.flatten() {
+                if dead_write(&e.file_name().to_string_lossy())
+                    && std::fs::remove_file(e.path()).is_ok()
+                {
+                    removed += 1;
+                }
+            }
+        }
+        removed
+    }
 }
 
 /// Whether process `pid` of this host is running.

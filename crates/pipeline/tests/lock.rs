@@ -94,3 +94,36 @@ fn a_directory_in_place_of_the_lock_is_diagnosed() {
     assert!(e.to_string().contains("is a directory"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn taking_the_lock_sweeps_what_killed_writes_left() {
+    let (d, c) = store("sweep");
+    let host = hostname();
+    // no process has this pid (above the kernel's pid_max)
+    let dead = u32::MAX;
+    let live = std::process::id();
+    let files = [
+        // a record's write killed before its rename, by a dead process
+        ("tasks", format!(".abc.json.{host}.{dead}.0.tmp"), false),
+        ("last", format!(".d3f.json.{host}.{dead}.17.tmp"), false),
+        ("index", format!(".records.{host}.{dead}.2.tmp"), false),
+        // a write under way in a live process of this host
+        ("tasks", format!(".abd.json.{host}.{live}.3.tmp"), true),
+        // another host's: nothing says whether its process runs
+        ("tasks", format!(".abe.json.elsewhere.{dead}.0.tmp"), true),
+        // records themselves, and names of another shape
+        ("tasks", "abc.json".to_string(), true),
+        ("tasks", format!(".abf.json.{host}.{dead}.x.tmp"), true),
+        ("tasks", format!("abg.json.{host}.{dead}.0.tmp"), true),
+    ];
+    for (sub, name, _) in &files {
+        std::fs::create_dir_all(c.dir.join(sub)).unwrap();
+        std::fs::write(c.dir.join(sub).join(name), b"").unwrap();
+    }
+    let l = Lock::acquire(&c).unwrap();
+    for (sub, name, kept) in &files {
+        assert_eq!(c.dir.join(sub).join(name).exists(), *kept, "{sub}/{name}");
+    }
+    drop(l);
+    let _ = std::fs::remove_dir_all(&d);
+}
