@@ -387,8 +387,8 @@ impl<D: Dim> World<D> {
             )
         };
         let points = segment_contacts::<D>(&bi, &bj, idi < idj);
-        // (bit 1 + 2q: point q slid at the last evaluation)
-        let slid = *flags;
+        // the flags of the last evaluation (bit 1 + 2q: point q slid)
+        let last = *flags;
         let mstar = 1.0 / (mi + mj);
         let rstar = bi.cap * bj.cap / (bi.cap + bj.cap);
         let p = self.table.get(si, sj);
@@ -415,7 +415,7 @@ impl<D: Dim> World<D> {
                 vc,
                 mstar,
                 rstar: if HERTZ { rstar } else { 0.0 },
-                slid: slid & (2 << (2 * q)) != 0,
+                slid: last & (2 << (2 * q)) != 0,
             };
             let out = contact_force::<D, HERTZ>(p, &self.cfg.contact, self.cfg.dt, &input, h);
             fl |= (1 | ((out.sliding as u8) << 1)) << (2 * q);
