@@ -326,7 +326,7 @@ impl Observer<Dim3> for Compare {
 
 #[test]
 fn touched_flags_follow_particles_across_blocks_rebuilds_and_resorts() {
-    // 3,000 colliding spheres in a box on 2 threads: several blocks of the
+    // 3,000 colliding spheres in a box on 2 threads: two blocks of the
     // parallel pair pass (block-crossing pairs), a list rebuild and re-sort
     // every few steps, walls on every side
     let pool = rayon::ThreadPoolBuilder::new()

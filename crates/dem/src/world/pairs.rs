@@ -584,9 +584,12 @@ impl<D: Dim> World<D> {
     ) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
         let n = self.len();
         // The block partition does not change the result (see above), so it
-        // may follow the thread count: few large blocks keep remote pairs rare.
+        // may follow the thread count: one block per thread keeps the remote
+        // pairs, and pass A's share of the step, smallest (2 blocks per
+        // thread, for rayon to balance, were 3-7 % slower with 2 threads:
+        // BENCHMARKS.md, session 20).
         let threads = rayon::current_num_threads();
-        let blocks = if threads == 1 { 1 } else { 2 * threads };
+        let blocks = threads;
         if self.plan.blocks != blocks || self.plan.kb.is_empty() {
             self.plan = BlockPlan::new(&self.nl, n, blocks);
             self.remote_force = vec![PairForce::default(); self.plan.remote.len()];
