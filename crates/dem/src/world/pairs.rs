@@ -243,14 +243,7 @@ impl<D: Dim> World<D> {
         // sum of squares before a misprediction showed.
         // (the separation x_i − x_j, r_j and r_i + r_j; computed on both
         // sides of the branch, once after inlining)
-        let separation = || {
-            let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
-            let mut d = xi - xj;
-            if PERIODIC && let Some(c) = &self.cell {
-                d = c.image::<D>(d);
-            }
-            (d, rj, ri + rj)
-        };
+        let separation = || self.separation::<PERIODIC>(view, (xi, ri), j);
         if *flags == 0 {
             let (d, _, rs) = separation();
             if d.norm2() >= rs * rs {
@@ -333,6 +326,71 @@ impl<D: Dim> World<D> {
                 }),
             },
         })
+    }
+
+    /// x_i − x_j (the minimum image when `PERIODIC`), r_j and r_i + r_j of
+    /// row `(xi, ri)` and partner `j`: what every distance test of a round
+    /// pair starts from.
+    #[inline(always)]
+    fn separation<const PERIODIC: bool>(
+        &self,
+        view: &RoundView<'_, D>,
+        (xi, ri): (D::V, f64),
+        j: usize,
+    ) -> (D::V, f64, f64) {
+        // SAFETY: j comes from the Verlet list (below len()); every
+        // per-particle array has len() entries.
+        let (xj, rj) = unsafe { (*view.x.get_unchecked(j), *view.r.get_unchecked(j)) };
+        let mut d = xi - xj;
+        if PERIODIC && let Some(c) = &self.cell {
+            d = c.image::<D>(d);
+        }
+        (d, rj, ri + rj)
+    }
+
+    /// The first pair of the row from `k` on (`kend` if none) that the row
+    /// loop must evaluate: every local pair that was apart at its last
+    /// evaluation (flags 0) and is apart now is passed over here, where
+    /// the pair kernel would leave it after the same test (so the bits are
+    /// the kernel's). In a loop of its own that test keeps the row, the
+    /// list and the positions in registers; inside the row loop, whose
+    /// contact law needs every register, the compiler reloaded them from
+    /// the stack for each of these pairs, and in the drum 86 % of the
+    /// listed pairs are apart (BENCHMARKS.md, session 21).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn next_pair<const PERIODIC: bool>(
+        &self,
+        view: &RoundView<'_, D>,
+        row: (D::V, f64),
+        mut k: usize,
+        kend: usize,
+        i1: usize,
+        js: &[u32],
+        flags: &[u8],
+        kbase: usize,
+    ) -> usize {
+        while k < kend {
+            // SAFETY: k < kend ≤ js.len(), and k − kbase < flags.len() (the
+            // row loop's assert).
+            let (j, was) = unsafe {
+                (
+                    *js.get_unchecked(k) as usize,
+                    *flags.get_unchecked(k - kbase),
+                )
+            };
+            // remote pairs are read back in order by the row loop
+            if j >= i1 || was != 0 {
+                break;
+            }
+            let (d, _, rs) = self.separation::<PERIODIC>(view, row, j);
+            // (written as the kernel's test: a NaN distance is evaluated)
+            if !(d.norm2() >= rs * rs) {
+                break;
+            }
+            k += 1;
+        }
+        k
     }
 
     /// Particle `k` as the narrow phase sees it (a shaped world: open, so
@@ -488,7 +546,18 @@ impl<D: Dim> World<D> {
                     let mut fo = D::V::zero();
                     let mut to = D::A::zero();
                     let mut hit = false;
-                    for k in start[i] as usize..start[i + 1] as usize {
+                    let kend = start[i + 1] as usize;
+                    let mut next = start[i] as usize;
+                    while next < kend {
+                        let k = if SHAPED {
+                            next
+                        } else {
+                            self.next_pair::<PERIODIC>(&view, row, next, kend, i1, js, flags, kbase)
+                        };
+                        if k == kend {
+                            break;
+                        }
+                        next = k + 1;
                         let o = k - kbase;
                         // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
                         // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
