@@ -549,6 +549,9 @@ impl<D: Dim> World<D> {
                     let kend = start[i + 1] as usize;
                     let mut next = start[i] as usize;
                     while next < kend {
+                        // (a shaped world's rows, here only without the
+                        // lanes, keep every pair: an elongated pair's first
+                        // test is the shaped kernel's own screen)
                         let k = if SHAPED {
                             next
                         } else {
