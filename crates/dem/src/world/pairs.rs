@@ -117,7 +117,13 @@ impl BlockPlan {
         for b in 0..nblocks {
             let i1 = pb[b + 1];
             for i in pb[b]..i1 {
-                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let (k0, k1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
+                // a row's partners ascend: its last says whether any is
+                // remote (most rows have none, and the last block none)
+                if k0 == k1 || (nl.j[k1 - 1] as usize) < i1 {
+                    continue;
+                }
+                for k in k0..k1 {
                     let j = nl.j[k] as usize;
                     if j >= i1 {
                         inc.push((j as u32, k as u32, remote.len() as u32));
