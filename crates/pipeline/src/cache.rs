@@ -804,7 +804,7 @@ const UNIQUE_WRITE_DIRS: [&str; 4] = ["tasks", "last", "index", "slurm"];
 /// create and its rename (`.{name}.{host}.{pid}.{seq}.tmp`). Files of
 /// other hosts are never stale from here: nothing says whether their
 /// process still runs.
-pub fn dead_write(name: &str) -> bool {
+pub(crate) fn dead_write(name: &str) -> bool {
     let Some(rest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else {
         return false;
     };
