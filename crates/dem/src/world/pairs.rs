@@ -118,17 +118,13 @@ impl BlockPlan {
             let i1 = pb[b + 1];
             for i in pb[b]..i1 {
                 let (k0, k1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
-                // a row's partners ascend: its last says whether any is
-                // remote (most rows have none, and the last block none)
-                if k0 == k1 || (nl.j[k1 - 1] as usize) < i1 {
-                    continue;
-                }
-                for k in k0..k1 {
-                    let j = nl.j[k] as usize;
-                    if j >= i1 {
-                        inc.push((j as u32, k as u32, remote.len() as u32));
-                        remote.push((i as u32, k as u32));
-                    }
+                // a row's partners ascend: its remote ones (j in a later
+                // block) are its tail, empty for most rows and for every
+                // row of the last block
+                let first = k0 + nl.j[k0..k1].partition_point(|&j| (j as usize) < i1);
+                for k in first..k1 {
+                    inc.push((nl.j[k], k as u32, remote.len() as u32));
+                    remote.push((i as u32, k as u32));
                 }
             }
             remote_start.push(remote.len());
