@@ -163,9 +163,13 @@ fn save_restore_every_step<D: Dim>(n: usize, steps: u64) {
             assert_eq!(format!("{ca:?}"), format!("{cb:?}"), "contacts at step {s}");
         }
     }
+    // across rebuilds that re-sort and rebuilds that do not (which ones
+    // do follows the checkpointed rebuild count)
+    let every = a.cfg.resort_every as u64;
+    assert!(every > 1);
     assert!(
-        a.rebuilds() > rebuilds0 + 2,
-        "the run must cross list rebuilds ({} → {})",
+        a.rebuilds() > rebuilds0 + every,
+        "the run must cross list rebuilds and a re-sort ({} → {})",
         rebuilds0,
         a.rebuilds()
     );

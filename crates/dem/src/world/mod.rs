@@ -104,6 +104,17 @@ pub struct WorldConfig<D: Dim> {
     /// Neighbour-list skin (m). `None`: 10 % of the largest diameter.
     pub skin: Option<f64>,
     /// Re-sort particles by cell every this many list rebuilds (0 = never).
+    /// Default 4: particles move at most skin/2 between rebuilds, so the
+    /// Morton order of one rebuild still holds nearly everywhere four
+    /// rebuilds later, and three re-sorts in four (keys, sort, the permute
+    /// of every per-particle array, a second binning) are saved. Measured
+    /// on the Hooke reference drum with two worlds stepping in turn in one
+    /// process, each keeping its own order (BENCHMARKS.md, session 23):
+    /// every 4th rebuild was 1.6–3.9 % faster than every rebuild with 1
+    /// thread and 2.1–4.2 % with 2; every 2nd, 8th and 16th gained less
+    /// with 1 thread (0.3–2.1 %), the locality lost eating what the
+    /// re-sorts saved. Which rebuilds re-sort is part of the state (the
+    /// rebuild count is checkpointed), so a restart keeps the bits.
     pub resort_every: u32,
     /// Stop with an error when an overlap exceeds this fraction of the smaller radius.
     pub max_overlap_fraction: f64,
@@ -119,7 +130,7 @@ impl<D: Dim> Default for WorldConfig<D> {
             gravity: D::V::zero(),
             contact: ContactOptions::default(),
             skin: None,
-            resort_every: 1,
+            resort_every: 4,
             max_overlap_fraction: 0.4,
             mass_model: MassModel::Sphere,
             domain: Domain::Open,
