@@ -561,3 +561,81 @@ fn lanes_and_scalar_shaped_kernels_give_the_same_bits() {
         assert_eq!(lanes.1, scalar.1, "{law}: the lanes changed the contacts");
     }
 }
+
+/// The springs of rcr contacts, a side–side contact's second spring
+/// included, are carried across list rebuilds whether the rebuild
+/// re-sorts the particles or not (`WorldConfig::resort_every`). A
+/// frictional pile of rcr settling on a floor runs once with one list for
+/// the whole run (a huge skin) and twice with a tiny skin, its list
+/// rebuilt at nearly every step: never re-sorted, it keeps the particle
+/// order and so the summation order of the one-list run, and must give
+/// its bits; re-sorted at every 4th rebuild, only the round-off of the
+/// other order may remain.
+#[test]
+fn rcr_springs_survive_rebuilds_with_and_without_a_re_sort() {
+    let m = rcr_mass();
+    let run = |skin: f64, resort: u32| {
+        let mut w = world(0.05 * (m / KN).sqrt(), 9.81, 0.3, 0.5);
+        w.cfg.skin = Some(skin);
+        w.cfg.resort_every = resort;
+        w.add_wall(Box::new(Plane::new(v2(0.0, 0.0), v2(0.0, 1.0))), 1);
+        let mut rng = dem::rng::Rng::new(5);
+        for k in 0..48u64 {
+            let x = v2(0.021 * (k % 8) as f64, 0.01 + 0.008 * (k / 8) as f64);
+            let angle = 0.2 * (rng.uniform() - 0.5);
+            w.add_shaped_particle(
+                init(k + 1, x, v2(0.0, 0.0), 0.0),
+                RCR,
+                Rot2::from_angle(angle),
+            )
+            .unwrap();
+        }
+        let mut two_point = 0;
+        for s in 0..6000 {
+            w.step().unwrap();
+            w.set_record_contacts(s % 200 == 198);
+            if s % 200 == 199 {
+                two_point += w.contacts().iter().filter(|c| c.second).count();
+            }
+        }
+        (w.particles(), w.rebuilds(), two_point)
+    };
+    let (a, ra, two_point) = run(0.3, 4);
+    let (b, rb, _) = run(1e-5, 0);
+    let (c, rc, _) = run(1e-5, 4);
+    assert_eq!(ra, 1);
+    assert!(rb > 1000 && rc > 1000, "rebuilds {rb}, {rc}");
+    assert!(two_point > 100, "{two_point} side–side contacts seen");
+    let bits = |ps: &[dem::world::ParticleState]| {
+        ps.iter()
+            .flat_map(|p| {
+                [
+                    p.position[0],
+                    p.position[1],
+                    p.velocity[0],
+                    p.velocity[1],
+                    p.angle,
+                ]
+            })
+            .map(f64::to_bits)
+            .collect::<Vec<_>>()
+    };
+    assert!(
+        bits(&a) == bits(&b),
+        "never re-sorted: not the one-list run's bits"
+    );
+    let scale = a
+        .iter()
+        .map(|p| v2(p.velocity[0], p.velocity[1]).norm())
+        .fold(0.0, f64::max);
+    let dv = a
+        .iter()
+        .zip(&c)
+        .map(|(p, q)| v2(p.velocity[0] - q.velocity[0], p.velocity[1] - q.velocity[1]).norm())
+        .fold(0.0, f64::max);
+    assert!(
+        dv / scale < 1e-6,
+        "re-sorted: velocity mismatch {}",
+        dv / scale
+    );
+}
