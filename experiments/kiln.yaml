@@ -24,7 +24,10 @@ profiles:
     revolutions: 10
     kappa: 5.0e3
     dt_factor: 5.0
-    settle_max_time: 0.5
+    # a cap, not a criterion (settle_ke and settle_speed decide): raised
+    # from 0.5 s with kiln_calibration.yaml's, where 0.5 s proved marginal,
+    # to the quick profile's 1 s
+    settle_max_time: 1.0
     grid:
       # two 3D drum speeds so that every report figure (the D* exponent and
       # the two-speed velocity field among them) has data

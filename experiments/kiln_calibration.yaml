@@ -20,7 +20,11 @@ profiles:
     revolutions: 10
     kappa: 5.0e3
     dt_factor: 5.0
-    settle_max_time: 0.5
+    # a cap, not a criterion (settle_ke and settle_speed decide): 0.5 s was
+    # marginal. After the re-sort change of 7e9b1da, which moved only the
+    # round-off, one sphere of the R/r̄ = 12 calibration bed still moved at
+    # 0.056 √(g r̄) at 0.5 s; it was at rest by 0.75 s. The quick profile's 1 s.
+    settle_max_time: 1.0
     grid:
       # R/r̄ = 12: the fill lattice of an R/r̄ = 8 or 10 drum holds fewer
       # spheres than J = 40 % asks for (144 of 171, 328 of 333)
