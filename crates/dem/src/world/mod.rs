@@ -111,10 +111,10 @@ pub struct WorldConfig<D: Dim> {
     /// on the Hooke reference drum with two worlds stepping in turn in one
     /// process, each keeping its own order (BENCHMARKS.md, session 23):
     /// every 4th rebuild was 1.6–3.9 % faster than every rebuild with 1
-    /// thread and 2.1–4.2 % with 2; every 2nd, 8th and 16th gained less
-    /// with 1 thread (0.3–2.1 %), the locality lost eating what the
-    /// re-sorts saved. Which rebuilds re-sort is part of the state (the
-    /// rebuild count is checkpointed), so a restart keeps the bits.
+    /// thread and 2.1–4.2 % with 2; every 2nd (fewer re-sorts saved) and
+    /// every 8th and 16th (more locality lost) gained less with 1 thread,
+    /// 0.3–2.1 %. Which rebuilds re-sort is part of the state (the rebuild
+    /// count is checkpointed), so a restart keeps the bits.
     pub resort_every: u32,
     /// Stop with an error when an overlap exceeds this fraction of the smaller radius.
     pub max_overlap_fraction: f64,
