@@ -566,11 +566,11 @@ fn lanes_and_scalar_shaped_kernels_give_the_same_bits() {
 /// included, are carried across list rebuilds whether the rebuild
 /// re-sorts the particles or not (`WorldConfig::resort_every`). A
 /// frictional pile of rcr settling on a floor runs once with one list for
-/// the whole run (a huge skin) and twice with a tiny skin, its list
-/// rebuilt at nearly every step: never re-sorted, it keeps the particle
-/// order and so the summation order of the one-list run, and must give
-/// its bits; re-sorted at every 4th rebuild, only the round-off of the
-/// other order may remain.
+/// the whole run (a huge skin, never re-sorted) and twice with a tiny
+/// skin, its list rebuilt at nearly every step: never re-sorted, it keeps
+/// the particle order and so the summation order of the one-list run, and
+/// must give its bits; re-sorted at every 4th rebuild, only the round-off
+/// of another order may remain.
 #[test]
 fn rcr_springs_survive_rebuilds_with_and_without_a_re_sort() {
     let m = rcr_mass();
@@ -600,7 +600,7 @@ fn rcr_springs_survive_rebuilds_with_and_without_a_re_sort() {
         }
         (w.particles(), w.rebuilds(), two_point)
     };
-    let (a, ra, two_point) = run(0.3, 4);
+    let (a, ra, two_point) = run(0.3, 0);
     let (b, rb, _) = run(1e-5, 0);
     let (c, rc, _) = run(1e-5, 4);
     assert_eq!(ra, 1);
