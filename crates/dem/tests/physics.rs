@@ -891,3 +891,85 @@ fn avx2_and_baseline_builds_give_the_same_bits_3d() {
         None => eprintln!("not testable here: this CPU has no AVX2"),
     }
 }
+
+/// Each pair's parameters come from its own two species, whether every
+/// particle has the same species (the pair pass then looks them up once
+/// per pass) or not: a 0–0 pair pushes with k₀₀δ; a species-1 particle
+/// added against it makes that pair push with k₀₁δ; a state restored into a
+/// world whose particles all had species 0 takes the restored species (its
+/// step gives the bits of the world it came from).
+#[test]
+fn pair_parameters_follow_each_pairs_species_uniform_or_not() {
+    let k = [1.0e4, 3.0e4, 9.0e4]; // k₀₀, k₀₁, k₁₁
+    let mut table = PairTable::new(2);
+    for (a, b, kn) in [(0, 0, k[0]), (0, 1, k[1]), (1, 1, k[2])] {
+        table.set(
+            a,
+            b,
+            PairParams::linear(kn, 0.0, 1.0, 0.0, TangentialDamping::None),
+        );
+    }
+    let m = Material {
+        density: 2500.0,
+        youngs_modulus: 1e9,
+        poisson_ratio: 0.3,
+    };
+    let (r, delta) = (1e-3, 1e-5);
+    let cfg = WorldConfig::<Dim3> {
+        dt: 1e-9,
+        gravity: v3(0.0, 0.0, 0.0),
+        skin: Some(1e-4),
+        ..Default::default()
+    };
+    let world = |species: &[u32]| {
+        let mut w = World::new(cfg.clone(), table.clone(), vec![m, m]);
+        for (q, &s) in species.iter().enumerate() {
+            let x = q as f64 * (2.0 * r - delta);
+            w.add_particle(particle(q as u64, v3(x, 0.0, 0.0), v3(0.0, 0.0, 0.0), r, s));
+        }
+        w.step().unwrap();
+        w
+    };
+    // the normal force of the contact between ids a and b
+    let push = |w: &World<Dim3>, a: u64, b: u64| {
+        let c = w.contacts();
+        let c = c
+            .iter()
+            .find(|c| c.i.min(c.j.unwrap()) == a && c.i.max(c.j.unwrap()) == b)
+            .expect("contact");
+        c.fn_mag
+    };
+    let near = |f: f64, kn: f64| (f / (kn * delta) - 1.0).abs() < 1e-6;
+    let same = world(&[0, 0]);
+    assert!(near(push(&same, 0, 1), k[0]), "{}", push(&same, 0, 1));
+    // one more particle, of species 1, against particle 1
+    let mut grown = World::new(cfg.clone(), table.clone(), vec![m, m]);
+    for (q, s) in [(0u64, 0u32), (1, 0)] {
+        let x = q as f64 * (2.0 * r - delta);
+        grown.add_particle(particle(q, v3(x, 0.0, 0.0), v3(0.0, 0.0, 0.0), r, s));
+    }
+    grown.step().unwrap();
+    grown.add_particle(particle(
+        2,
+        v3(2.0 * (2.0 * r - delta), 0.0, 0.0),
+        v3(0.0, 0.0, 0.0),
+        r,
+        1,
+    ));
+    grown.step().unwrap();
+    assert!(near(push(&grown, 0, 1), k[0]), "{}", push(&grown, 0, 1));
+    assert!(near(push(&grown, 1, 2), k[1]), "{}", push(&grown, 1, 2));
+    // a mixed state restored into a uniform world
+    let mut mixed = world(&[0, 1]);
+    assert!(near(push(&mixed, 0, 1), k[1]), "{}", push(&mixed, 0, 1));
+    let mut restored = world(&[0, 0]);
+    restored.restore_state(&mixed.save_state()).unwrap();
+    mixed.step().unwrap();
+    restored.step().unwrap();
+    assert_eq!(restored.state_bytes(), mixed.state_bytes());
+    assert!(
+        near(push(&restored, 0, 1), k[1]),
+        "{}",
+        push(&restored, 0, 1)
+    );
+}

@@ -55,6 +55,15 @@ pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
 pub use shaped::{force_scalar_shaped, lanes_on as shaped_lanes_on};
 pub(crate) use walls::{FeatureContact, WallSlot};
+impl<D: Dim> World<D> {
+    /// Sets `uniform_species` from `species` (after every change of it).
+    pub(crate) fn note_species(&mut self) {
+        self.uniform_species = match self.species.first() {
+            Some(&s) if self.species.iter().all(|&t| t == s) => Some(s),
+            _ => None,
+        };
+    }
+}
 
 /// How mass and rotational inertia follow from the radius.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -149,6 +158,11 @@ pub struct World<D: Dim> {
     pub(crate) inv_m: Vec<f64>,
     pub(crate) inv_i: Vec<f64>,
     pub(crate) species: Vec<u32>,
+    /// The species of every particle when they all have the same one
+    /// (`None` for none or several): the pair pass then looks the pair's
+    /// parameters up once per pass, not once per touching pair. Kept by
+    /// [`World::note_species`] wherever `species` changes.
+    pub(crate) uniform_species: Option<u32>,
     pub(crate) tag: Vec<u32>,
     /// Orientation (an angle in 2D; zero-sized in 3D).
     pub(crate) orient: Vec<D::Orient>,

@@ -103,6 +103,7 @@ impl<D: Dim> World<D> {
         take(&mut self.inv_m, sel);
         take(&mut self.inv_i, sel);
         take(&mut self.species, sel);
+        self.note_species();
         take(&mut self.tag, sel);
         take(&mut self.touched, sel);
         take(&mut self.x_ref, sel);

@@ -184,6 +184,9 @@ pub(super) struct RoundView<'a, D: Dim> {
     contact: crate::contact::ContactOptions,
     dt: f64,
     max_overlap_fraction: f64,
+    /// The pair parameters when every particle has the same species (each
+    /// pair's `table.get(s, s)`, looked up once per pass), else `None`.
+    uniform: Option<&'a crate::contact::PairParams>,
 }
 
 impl<'a, D: Dim> RoundView<'a, D> {
@@ -200,6 +203,9 @@ impl<'a, D: Dim> RoundView<'a, D> {
             contact: w.cfg.contact,
             dt: w.cfg.dt,
             max_overlap_fraction: w.cfg.max_overlap_fraction,
+            uniform: w
+                .uniform_species
+                .map(|s| w.table.get(s as usize, s as usize)),
         }
     }
 
@@ -277,14 +283,16 @@ impl<D: Dim> World<D> {
         let dist = d2.sqrt();
         let nrm = d * (1.0 / dist);
         let delta = rs - dist;
-        let rmin = ri.min(rj);
-        if delta > view.max_overlap_fraction * rmin && bad.is_none() {
-            *bad = Some((i, delta / rmin));
+        // δ > f·min(r_i, r_j) written as two tests (the same outcome for
+        // f ≥ 0, NaN radii included), without the NaN-aware `min`
+        let limit = view.max_overlap_fraction;
+        if (delta > limit * ri || delta > limit * rj) && bad.is_none() {
+            *bad = Some((i, delta / ri.min(rj)));
         }
         let ai = ri - 0.5 * delta;
         let aj = rj - 0.5 * delta;
         // SAFETY: as above.
-        let (vi, vj, wi, wj, mi, mj, si, sj) = unsafe {
+        let (vi, vj, wi, wj, mi, mj) = unsafe {
             (
                 *view.v.get_unchecked(i),
                 *view.v.get_unchecked(j),
@@ -292,15 +300,22 @@ impl<D: Dim> World<D> {
                 *view.w.get_unchecked(j),
                 *view.inv_m.get_unchecked(i),
                 *view.inv_m.get_unchecked(j),
-                *view.species.get_unchecked(i) as usize,
-                *view.species.get_unchecked(j) as usize,
             )
         };
         let mut vc = (vi - vj) - D::cross_av(wi * ai + wj * aj, nrm);
         if PERIODIC && let Some(c) = &self.cell {
             vc += c.affine::<D>(d);
         }
-        let p = view.table.get(si, sj);
+        let p = match view.uniform {
+            Some(p) => p,
+            // SAFETY: as above.
+            None => unsafe {
+                view.table.get(
+                    *view.species.get_unchecked(i) as usize,
+                    *view.species.get_unchecked(j) as usize,
+                )
+            },
+        };
         let input = ContactInput::<D> {
             n: nrm,
             delta,

@@ -24,6 +24,7 @@ impl<D: Dim> World<D> {
             inv_m: vec![],
             inv_i: vec![],
             species: vec![],
+            uniform_species: None,
             tag: vec![],
             orient: vec![],
             half: vec![],
@@ -273,6 +274,12 @@ impl<D: Dim> World<D> {
         self.r.push(p.radius);
         self.inv_m.push(1.0 / m);
         self.inv_i.push(1.0 / inertia);
+        // (one more particle: still uniform only if it has that species)
+        self.uniform_species = match (self.species.is_empty(), self.uniform_species) {
+            (true, _) => Some(p.species),
+            (false, Some(u)) if u == p.species => Some(u),
+            _ => None,
+        };
         self.species.push(p.species);
         self.tag.push(p.tag);
         self.touched.push(0);

@@ -408,6 +408,7 @@ impl<D: Dim> World<D> {
         self.inv_m = inv_m;
         self.inv_i = inv_i;
         self.species = species;
+        self.note_species();
         self.tag = tag;
         self.touched = touched;
         self.x_ref = x_ref;
