@@ -336,12 +336,17 @@ impl<D: Dim> World<D> {
                 M4::of(*self.id.get_unchecked(ii[k]) < *self.id.get_unchecked(jj[k]))
             }))
         };
-        let params: [_; 4] = std::array::from_fn(|k| unsafe {
-            *self.table.get(
-                *self.species.get_unchecked(ii[k]) as usize,
-                *self.species.get_unchecked(jj[k]) as usize,
-            )
-        });
+        // (every lane's pair parameters the same when every particle has
+        // one species: looked up once, not per lane)
+        let params: [_; 4] = match self.uniform_species {
+            Some(s) => [*self.table.get(s as usize, s as usize); 4],
+            None => std::array::from_fn(|k| unsafe {
+                *self.table.get(
+                    *self.species.get_unchecked(ii[k]) as usize,
+                    *self.species.get_unchecked(jj[k]) as usize,
+                )
+            }),
+        };
         let pf = |f: fn(&crate::contact::PairParams) -> f64| F4::from_fn(|k| f(&params[k]));
         let (kn, kt, cn, ct, mu) = (
             pf(|p| p.kn),
