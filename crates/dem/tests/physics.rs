@@ -943,12 +943,7 @@ fn pair_parameters_follow_each_pairs_species_uniform_or_not() {
     let same = world(&[0, 0]);
     assert!(near(push(&same, 0, 1), k[0]), "{}", push(&same, 0, 1));
     // one more particle, of species 1, against particle 1
-    let mut grown = World::new(cfg.clone(), table.clone(), vec![m, m]);
-    for (q, s) in [(0u64, 0u32), (1, 0)] {
-        let x = q as f64 * (2.0 * r - delta);
-        grown.add_particle(particle(q, v3(x, 0.0, 0.0), v3(0.0, 0.0, 0.0), r, s));
-    }
-    grown.step().unwrap();
+    let mut grown = world(&[0, 0]);
     grown.add_particle(particle(
         2,
         v3(2.0 * (2.0 * r - delta), 0.0, 0.0),

@@ -55,15 +55,6 @@ pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
 pub use shaped::{force_scalar_shaped, lanes_on as shaped_lanes_on};
 pub(crate) use walls::{FeatureContact, WallSlot};
-impl<D: Dim> World<D> {
-    /// Sets `uniform_species` from `species` (after every change of it).
-    pub(crate) fn note_species(&mut self) {
-        self.uniform_species = match self.species.first() {
-            Some(&s) if self.species.iter().all(|&t| t == s) => Some(s),
-            _ => None,
-        };
-    }
-}
 
 /// How mass and rotational inertia follow from the radius.
 #[derive(Copy, Clone, Debug, PartialEq)]

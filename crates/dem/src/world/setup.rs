@@ -165,6 +165,14 @@ impl<D: Dim> World<D> {
     pub fn radii(&self) -> &[f64] {
         &self.r
     }
+    /// Sets `uniform_species` from `species` (after a change of it other
+    /// than one more particle, which `push_particle` handles in O(1)).
+    pub(crate) fn note_species(&mut self) {
+        self.uniform_species = match self.species.first() {
+            Some(&s) if self.species.iter().all(|&t| t == s) => Some(s),
+            _ => None,
+        };
+    }
 
     /// Add a round particle (a sphere, or a disk in 2D) at orientation 0.
     pub fn add_particle(&mut self, p: ParticleInit<D>) {
