@@ -181,6 +181,9 @@ pub struct World<D: Dim> {
     pub(crate) pflags: Vec<u8>,
     /// Pass-A forces of the block-crossing pairs (indexed like `plan.remote`).
     pub(crate) remote_force: Vec<PairForce<D>>,
+    /// The pair pass's row sums (force and torque on each row's particle
+    /// from its own pairs), zero between passes.
+    pub(crate) row_sums: Vec<(D::V, D::A)>,
     /// Force on i of every touching pair, written only while recording.
     pub(crate) rec_force: Vec<D::V>,
     /// The same for the second contact point (shaped worlds).

@@ -79,6 +79,9 @@ pub(crate) struct BlockPlan {
     pub no_ledger: Vec<usize>,
     /// The same for `chunk_pairs`.
     pub no_chunk_ledger: Vec<usize>,
+    /// The row (particle i) of every list pair, for the pair pass's flat
+    /// screen over the block's pairs.
+    pub row: Vec<u32>,
 }
 
 impl BlockPlan {
@@ -150,8 +153,13 @@ impl BlockPlan {
         if let Some(&(_, k)) = remote.last() {
             chunk_pairs.push(k as usize + 1);
         }
+        let mut row = vec![0u32; nl.pairs()];
+        for i in 0..n {
+            row[nl.start[i] as usize..nl.start[i + 1] as usize].fill(i as u32);
+        }
         BlockPlan {
             blocks,
+            row,
             pb,
             no_ledger: vec![0; kb.len()],
             no_chunk_ledger: vec![0; chunk_pairs.len()],
@@ -365,51 +373,6 @@ impl<D: Dim> World<D> {
         (d, rj, ri + rj)
     }
 
-    /// The first pair of the row from `k` on (`kend` if none) that the row
-    /// loop must evaluate: every local pair that was apart at its last
-    /// evaluation (flags 0) and is apart now is passed over here, where
-    /// the pair kernel would leave it after the same test (so the bits are
-    /// the kernel's). In a loop of its own that test keeps the row, the
-    /// list and the positions in registers; inside the row loop, whose
-    /// contact law needs every register, the compiler reloaded them from
-    /// the stack for each of these pairs, and in the drum 86 % of the
-    /// listed pairs are apart (BENCHMARKS.md, session 21).
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn next_pair<const PERIODIC: bool>(
-        &self,
-        view: &RoundView<'_, D>,
-        row: (D::V, f64),
-        mut k: usize,
-        kend: usize,
-        i1: usize,
-        js: &[u32],
-        flags: &[u8],
-        kbase: usize,
-    ) -> usize {
-        while k < kend {
-            // SAFETY: k < kend ≤ js.len(), and k − kbase < flags.len() (the
-            // row loop's assert).
-            let (j, was) = unsafe {
-                (
-                    *js.get_unchecked(k) as usize,
-                    *flags.get_unchecked(k - kbase),
-                )
-            };
-            // remote pairs are read back in order by the row loop
-            if j >= i1 || was != 0 {
-                break;
-            }
-            let (d, _, rs) = self.separation::<PERIODIC>(view, row, j);
-            // (written as the kernel's test: a NaN distance is evaluated)
-            if !(d.norm2() >= rs * rs) {
-                break;
-            }
-            k += 1;
-        }
-        k
-    }
-
     /// Particle `k` as the narrow phase sees it (a shaped world: open, so
     /// its positions need no wrapping).
     #[inline(always)]
@@ -516,10 +479,30 @@ impl<D: Dim> World<D> {
         })
     }
 
-    /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose force
-    /// and torque slices are `fb`, `tb`: local pairs are evaluated and
-    /// accumulated on both sides; block-crossing ones (partner ≥ `i1`) are read
-    /// back from `remote` (this block's pass-A results, in pair order).
+    /// Rows `i0..i1` of the serial loop, for the particles `i0..i1` whose
+    /// force and torque slices are `fb`, `tb`: local pairs are evaluated and
+    /// accumulated on both sides; block-crossing ones (partner ≥ `i1`) are
+    /// read back from `remote` (this block's pass-A results, in pair order).
+    ///
+    /// Each window of the block's pairs is done in two sweeps. First a
+    /// screen without branches over the window's pairs, flat (each pair's
+    /// row from the plan, so no row ends), keeps the pairs the kernel must
+    /// see: touching now, or at their last evaluation (flags ≠ 0), or
+    /// remote; every other pair the kernel would leave after the same
+    /// distance test, so the bits are the kernel's. Then the kernel runs
+    /// over the kept pairs in pair order. In the drum 86 % of the listed
+    /// pairs are apart; the row loop that passed over them one by one
+    /// mispredicted at every touching pair and at most row ends, and each
+    /// misprediction also emptied the window in which consecutive
+    /// contacts' laws overlap (BENCHMARKS.md, session 25).
+    ///
+    /// A row's own sum is kept in `sums` and added to its particle after
+    /// the block's pairs, where the serial loop adds it at the row's end:
+    /// every other term of that particle's sum comes from an earlier row
+    /// (a row's partners are later particles) or from the incoming remote
+    /// pairs before every row, and the walls add theirs after the pass, so
+    /// the particle's additions are the serial loop's, in its order.
+    /// `sums` is zero on entry and left zero.
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
     fn rows_local<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
@@ -536,61 +519,72 @@ impl<D: Dim> World<D> {
         fb: &mut [D::V],
         tb: &mut [D::A],
         tch: &mut [u8],
+        sums: &mut [(D::V, D::A)],
         bad: &mut Option<(usize, f64)>,
     ) {
-        // compiled for AVX2 where the CPU has it (the same bits)
+        const WINDOW: usize = 256;
         crate::isa::best(
             #[inline(always)]
             || {
-                // the list's two arrays as slices in locals, for the same
-                // reason as the view's
                 let (start, js) = (&self.nl.start[..], &self.nl.j[..]);
-                let k_end = start[i1] as usize;
+                let rows = &self.plan.row[..];
+                let (k_begin, k_end) = (start[i0] as usize, start[i1] as usize);
                 assert!(
                     k_end - kbase <= hist.len()
                         && k_end - kbase <= flags.len()
+                        && k_end <= rows.len()
+                        && k_begin >= kbase
                         && i1 - i0 <= fb.len()
                         && i1 - i0 <= tb.len()
                         && i1 - i0 <= tch.len()
+                        && i1 - i0 <= sums.len()
                         && (!SHAPED || k_end - kbase <= hist2.len())
                 );
                 let mut spare = D::V::zero();
                 let mut rcur = 0usize;
                 let mut rec = rec;
                 let view = RoundView::of(self);
-                for i in i0..i1 {
-                    let row = view.row(i);
-                    let mut fo = D::V::zero();
-                    let mut to = D::A::zero();
-                    let mut hit = false;
-                    let kend = start[i + 1] as usize;
-                    let mut next = start[i] as usize;
-                    while next < kend {
-                        // (a shaped world's rows, here only without the
-                        // lanes, keep every pair: an elongated pair's first
-                        // test is the shaped kernel's own screen)
-                        let k = if SHAPED {
-                            next
-                        } else {
-                            self.next_pair::<PERIODIC>(&view, row, next, kend, i1, js, flags, kbase)
-                        };
-                        if k == kend {
-                            break;
-                        }
-                        next = k + 1;
-                        let o = k - kbase;
-                        // SAFETY: o < hist.len() and flags.len() (asserted above); j < n by
-                        // the list invariant, and j − i0 < i1 − i0 ≤ fb.len(), tb.len(),
-                        // tch.len() for local pairs.
+                let mut kept = [0u32; WINDOW];
+                let mut q = k_begin;
+                while q < k_end {
+                    let qe = (q + WINDOW).min(k_end);
+                    let mut n = 0usize;
+                    for k in q..qe {
+                        // SAFETY: k < k_end ≤ rows.len(), js.len(); k − kbase <
+                        // flags.len() (asserted); n ≤ k − q < WINDOW.
                         unsafe {
+                            let i = *rows.get_unchecked(k) as usize;
+                            let j = *js.get_unchecked(k) as usize;
+                            let was = *flags.get_unchecked(k - kbase);
+                            let (d, _, rs) = self.separation::<PERIODIC>(&view, view.row(i), j);
+                            // (the kernel's test: a NaN distance is evaluated)
+                            let near = !(d.norm2() >= rs * rs);
+                            // (a shaped world's rows, here only without the
+                            // lanes, keep every pair: an elongated pair's
+                            // first test is the shaped kernel's own screen)
+                            let keep = SHAPED | (was != 0) | (j >= i1) | near;
+                            *kept.get_unchecked_mut(n) = k as u32;
+                            n += keep as usize;
+                        }
+                    }
+                    for &k in &kept[..n] {
+                        let k = k as usize;
+                        let o = k - kbase;
+                        // SAFETY: o < hist.len(), flags.len() (asserted); i is
+                        // the row of pair k, i0 ≤ i < i1 ≤ i0 + sums.len(), and
+                        // j < n by the list invariant, j − i0 < i1 − i0 for
+                        // local pairs.
+                        unsafe {
+                            let i = *rows.get_unchecked(k) as usize;
                             let j = *js.get_unchecked(k) as usize;
                             if j >= i1 {
                                 let pf = &remote[rcur];
                                 rcur += 1;
                                 if pf.touching {
-                                    fo += pf.force;
-                                    to += pf.tq_i;
-                                    hit = true;
+                                    let sum = sums.get_unchecked_mut(i - i0);
+                                    sum.0 += pf.force;
+                                    sum.1 += pf.tq_i;
+                                    *tch.get_unchecked_mut(i - i0) = 1;
                                 }
                                 continue;
                             }
@@ -603,7 +597,7 @@ impl<D: Dim> World<D> {
                             let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
                                 &view,
                                 i,
-                                row,
+                                view.row(i),
                                 j,
                                 hist.get_unchecked_mut(o),
                                 h2,
@@ -634,20 +628,22 @@ impl<D: Dim> World<D> {
                                 if PERIODIC {
                                     energy[o] = e;
                                 }
-                                fo += force;
-                                to += tq_i;
+                                let sum = sums.get_unchecked_mut(i - i0);
+                                sum.0 += force;
+                                sum.1 += tq_i;
                                 *fb.get_unchecked_mut(j - i0) -= force;
                                 *tb.get_unchecked_mut(j - i0) += tq_j;
                                 *tch.get_unchecked_mut(j - i0) = 1;
-                                hit = true;
+                                *tch.get_unchecked_mut(i - i0) = 1;
                             }
                         }
                     }
-                    fb[i - i0] += fo;
-                    tb[i - i0] += to;
-                    if hit {
-                        tch[i - i0] = 1;
-                    }
+                    q = qe;
+                }
+                for ((f, t), s) in fb.iter_mut().zip(tb.iter_mut()).zip(&mut sums[..i1 - i0]) {
+                    let (sf, st) = std::mem::replace(s, (D::V::zero(), D::A::zero()));
+                    *f += sf;
+                    *t += st;
                 }
             },
         )
@@ -707,6 +703,10 @@ impl<D: Dim> World<D> {
         let mut wall_slots2 = std::mem::take(&mut self.wall_slots2);
         let mut wall_touch = std::mem::take(&mut self.wall_touch);
         let mut feat = std::mem::take(&mut self.feat);
+        let mut row_sums = std::mem::take(&mut self.row_sums);
+        if row_sums.len() != n {
+            row_sums = vec![(D::V::zero(), D::A::zero()); n];
+        }
         let this = &*self;
         let plan = &this.plan;
         let kb = &plan.kb;
@@ -832,7 +832,8 @@ impl<D: Dim> World<D> {
                 split_blocks(&mut f, pb)
                     .into_par_iter()
                     .zip(split_blocks(&mut t, pb))
-                    .zip(split_blocks(&mut touched, pb)),
+                    .zip(split_blocks(&mut touched, pb))
+                    .zip(split_blocks(&mut row_sums, pb)),
             )
             .zip(
                 split_blocks(&mut wall_slots, &wb)
@@ -845,7 +846,10 @@ impl<D: Dim> World<D> {
             .map(
                 |(
                     b,
-                    ((((((hb, flb), rec), eb), h2b), ((fb, tb), tch)), (((wsb, ws2b), wtb), fcb)),
+                    (
+                        (((((hb, flb), rec), eb), h2b), (((fb, tb), tch), sb)),
+                        (((wsb, ws2b), wtb), fcb),
+                    ),
                 )| {
                     let mut bad = None;
                     let mut badw = None;
@@ -869,7 +873,7 @@ impl<D: Dim> World<D> {
                         );
                     } else {
                         this.rows_local::<HERTZ, PERIODIC, SHAPED>(
-                            i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, &mut bad,
+                            i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, sb, &mut bad,
                         );
                     }
                     if nw > 0 {
@@ -908,6 +912,174 @@ impl<D: Dim> World<D> {
         self.wall_slots2 = wall_slots2;
         self.wall_touch = wall_touch;
         self.feat = feat;
+        self.row_sums = row_sums;
         (bad_a.or(bad_b), bad_w)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{LawKind, Material, PairParams, PairTable, TangentialDamping};
+    use crate::math::Dim3;
+    use crate::world::{MassModel, ParticleInit, WorldConfig};
+    use nalgebra::Vector3;
+
+    /// A dense jittered lattice of 17³ spheres (more than four blocks of
+    /// `MIN_BLOCK`), nearest neighbours overlapping, with random velocities
+    /// and spins, of two species at random or all of species 0.
+    fn lattice(law: LawKind, mixed: bool) -> World<Dim3> {
+        let mat = Material {
+            density: 2500.0,
+            youngs_modulus: 1e8,
+            poisson_ratio: 0.3,
+        };
+        let mut table = PairTable::new(2);
+        let (p00, p11, p01) = match law {
+            LawKind::Linear => (
+                PairParams::linear(1e3, 290.0, 0.5, 0.5, TangentialDamping::FromKt),
+                PairParams::linear(2e3, 400.0, 0.7, 0.3, TangentialDamping::FromKt),
+                PairParams::linear(1.5e3, 350.0, 0.6, 0.9, TangentialDamping::EqualNormal),
+            ),
+            LawKind::HertzMindlin => (
+                PairParams::hertz(&mat, &mat, 0.5, 0.5),
+                PairParams::hertz(&mat, &mat, 0.7, 0.3),
+                PairParams::hertz(&mat, &mat, 0.6, 0.9),
+            ),
+        };
+        table.set(0, 0, p00);
+        table.set(1, 1, p11);
+        table.set(0, 1, p01);
+        let mut cfg = WorldConfig::<Dim3> {
+            dt: 2e-6,
+            mass_model: MassModel::Sphere,
+            ..Default::default()
+        };
+        cfg.contact.law = law;
+        let mut w = World::new(cfg, table, vec![mat, mat]);
+        let mut rng = crate::rng::Rng::new(11);
+        let (m, a) = (17, 0.00195);
+        for q in 0..m * m * m {
+            let c = [q % m, (q / m) % m, q / (m * m)];
+            let mut jitter = || 0.00003 * rng.normal();
+            let x = Vector3::new(
+                c[0] as f64 * a + jitter(),
+                c[1] as f64 * a + jitter(),
+                c[2] as f64 * a + jitter(),
+            );
+            let v = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.05;
+            let om = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 20.0;
+            let species = if mixed {
+                (rng.uniform() < 0.5) as u32
+            } else {
+                0
+            };
+            w.add_particle(ParticleInit {
+                id: q as u64,
+                position: x,
+                velocity: v,
+                omega: om,
+                radius: 0.001 * (1.0 + 0.05 * rng.uniform()),
+                species,
+                tag: 0,
+            });
+        }
+        w
+    }
+
+    type V3s = Vec<Vector3<f64>>;
+
+    /// The serial loop of the module's invariant, written out plainly over
+    /// the list, on copies of the springs and flags.
+    fn serial<const HERTZ: bool>(w: &World<Dim3>) -> (V3s, V3s, V3s, Vec<u8>) {
+        let n = w.len();
+        let view = RoundView::of(w);
+        let (mut hist, mut flags) = (w.hist.clone(), w.pflags.clone());
+        let (mut f, mut t) = (
+            vec![Vector3::<f64>::zeros(); n],
+            vec![Vector3::<f64>::zeros(); n],
+        );
+        let (mut spare, mut bad, mut opened) = (Vector3::<f64>::zeros(), None, 0.0);
+        for i in 0..n {
+            let (mut fo, mut to) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+            for k in w.nl.start[i] as usize..w.nl.start[i + 1] as usize {
+                let j = w.nl.j[k] as usize;
+                if let Some(h) = w.pair_kernel::<HERTZ, false, false>(
+                    &view,
+                    i,
+                    view.row(i),
+                    j,
+                    &mut hist[k],
+                    &mut spare,
+                    &mut flags[k],
+                    &mut bad,
+                    &mut opened,
+                ) {
+                    fo += h.force;
+                    to += h.tq_i;
+                    f[j] -= h.force;
+                    t[j] += h.tq_j;
+                }
+            }
+            f[i] += fo;
+            t[i] += to;
+        }
+        (f, t, hist, flags)
+    }
+
+    fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
+        v.iter()
+            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+            .collect()
+    }
+
+    /// The pair pass gives the serial loop's forces, torques, springs and
+    /// flags bit for bit with 1, 2 and 4 threads (1, 2 and 4 blocks, so
+    /// with pairs crossing blocks), for both laws, one species or two.
+    #[test]
+    fn pair_pass_is_the_serial_loop_for_any_thread_count() {
+        fn check<const HERTZ: bool>(law: LawKind, mixed: bool) {
+            let state = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut w = lattice(law, mixed);
+                    // springs to carry, some sliding, some contacts opened
+                    for _ in 0..40 {
+                        w.step().unwrap();
+                    }
+                    w.save_state()
+                });
+            let mut reference = lattice(law, mixed);
+            reference.restore_state(&state).unwrap();
+            let touching = reference.pflags.iter().filter(|&&f| f & 1 != 0).count();
+            let sliding = reference.pflags.iter().filter(|&&f| f & 2 != 0).count();
+            let pairs = reference.nl.pairs();
+            assert!(
+                touching > pairs / 10 && touching < pairs && sliding > 0,
+                "{touching} touching, {sliding} sliding of {pairs} pairs"
+            );
+            let (f, t, hist, flags) = serial::<HERTZ>(&reference);
+            for threads in [1, 2, 4] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut w = lattice(law, mixed);
+                w.restore_state(&state).unwrap();
+                pool.install(|| w.pair_forces::<HERTZ, false, false>());
+                assert_eq!(w.plan.pb.len(), threads + 1);
+                assert_eq!(w.plan.remote.is_empty(), threads == 1);
+                let what = format!("{law:?}, mixed {mixed}, {threads} threads");
+                assert!(bits(&w.f) == bits(&f), "forces, {what}");
+                assert!(bits(&w.t) == bits(&t), "torques, {what}");
+                assert!(bits(&w.hist) == bits(&hist), "springs, {what}");
+                assert!(w.pflags == flags, "flags, {what}");
+            }
+        }
+        check::<false>(LawKind::Linear, true);
+        check::<false>(LawKind::Linear, false);
+        check::<true>(LawKind::HertzMindlin, true);
     }
 }

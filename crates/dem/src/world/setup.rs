@@ -36,6 +36,7 @@ impl<D: Dim> World<D> {
             hist2: vec![],
             pflags: vec![],
             remote_force: vec![],
+            row_sums: vec![],
             rec_force: vec![],
             rec_force2: vec![],
             record: true,
