@@ -119,7 +119,9 @@ impl BlockPlan {
         let mut inc: Vec<(u32, u32, u32)> = vec![];
         for b in 0..nblocks {
             let i1 = pb[b + 1];
-            for i in pb[b]..i1 {
+            // (the last block's rows have none: its bound is n)
+            let rows = if b + 1 < nblocks { pb[b]..i1 } else { i1..i1 };
+            for i in rows {
                 let (k0, k1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
                 // a row's partners ascend: its remote ones (j in a later
                 // block) are its tail, empty for most rows and for every
@@ -153,9 +155,9 @@ impl BlockPlan {
         if let Some(&(_, k)) = remote.last() {
             chunk_pairs.push(k as usize + 1);
         }
-        let mut row = vec![0u32; nl.pairs()];
-        for i in 0..n {
-            row[nl.start[i] as usize..nl.start[i + 1] as usize].fill(i as u32);
+        let mut row = Vec::with_capacity(nl.pairs());
+        for (i, w) in nl.start.windows(2).enumerate() {
+            row.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
         }
         BlockPlan {
             blocks,
