@@ -15,6 +15,7 @@
 //! as [`ContactOptions::limit_force`]; it raises the effective restitution
 //! (0.71 → 0.727, 0.1 → 0.253, spec §1.2), exactly like LIGGGHTS `limitForce on`.
 
+use crate::lanes::{F4, LaneVector, M4};
 use crate::math::{Dim, Vector};
 
 /// Which force law computes the stiffnesses.
@@ -350,6 +351,91 @@ fn contact_law<D: Dim, const HERTZ: bool, const SLID: bool>(
         friction,
         damping,
         stiffness: if HERTZ { 1.5 * kn } else { kn },
+    }
+}
+
+/// The contact law's result in each of four lanes (one contact per lane):
+/// the open-world outputs of [`contact_force`].
+#[derive(Copy, Clone)]
+pub struct LawLanes<L> {
+    pub force: L,
+    /// The tangential part of `force`.
+    pub ft: L,
+    pub sliding: M4,
+    pub spring: L,
+}
+
+/// [`contact_force`] on four contacts at once, one per lane, in 2D or 3D
+/// (`L`: [`crate::lanes::V4`] or [`crate::lanes::V4x3`]); its open-world
+/// outputs only (the force, whether it slides, the new spring `xi`). Every
+/// lane does the scalar law's operations in its order, both sides of the
+/// Coulomb branch computed and one kept, so each lane holds the bits the
+/// scalar law gives (tests `lanes_give_the_scalar_kernel_bits`,
+/// `round_lanes_give_the_scalar_kernel_bits`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn contact_force_lanes<const HERTZ: bool, L: LaneVector>(
+    opts: &ContactOptions,
+    dt: f64,
+    kn0: F4,
+    kt0: F4,
+    cn: F4,
+    ct: F4,
+    mu: F4,
+    n: L,
+    delta: F4,
+    vc: L,
+    mstar: F4,
+    rstar: F4,
+    xi: L,
+) -> LawLanes<L> {
+    let dt4 = F4::splat(dt);
+    let zero = F4::splat(0.0);
+    let vn = vc.dot(n);
+    let vt = vc - n.scale(vn);
+    let (kn, kt, gn, gt) = if HERTZ {
+        let s = (rstar * delta).sqrt();
+        let sm = (s * mstar).sqrt();
+        (kn0 * s, kt0 * s, cn * sm, ct * sm)
+    } else {
+        let sm = mstar.sqrt();
+        (kn0, kt0, cn * sm, ct * sm)
+    };
+    let mut fnm = kn * delta - gn * vn;
+    if opts.limit_force {
+        fnm = F4::select(fnm.lt(zero), zero, fnm);
+    }
+    let s = match opts.spring_rotation {
+        SpringRotation::Project => {
+            let s = xi + vt.scale(dt4);
+            s - n.scale(s.dot(n))
+        }
+        SpringRotation::Rotate => {
+            let old2 = xi.norm2();
+            let s = xi - n.scale(xi.dot(n));
+            let new2 = s.norm2();
+            let s = L::select(new2.gt(zero), s.scale((old2 / new2).sqrt()), s);
+            s + vt.scale(dt4)
+        }
+    };
+    let fs = s.scale(-kt);
+    let fs2 = fs.norm2();
+    let cap = mu * fnm.abs();
+    let sliding = fs2.gt(cap * cap);
+    let fsm = fs2.sqrt();
+    let ft_slide = fs.scale(cap / fsm);
+    let spring_slide = L::select(
+        kt.gt(zero),
+        ft_slide.scale(F4::splat(-1.0) / kt),
+        L::default(),
+    );
+    let ft_stick = fs - vt.scale(gt);
+    let ft = L::select(sliding, ft_slide, ft_stick);
+    LawLanes {
+        force: n.scale(fnm) + ft,
+        ft,
+        sliding,
+        spring: L::select(sliding, spring_slide, s),
     }
 }
 

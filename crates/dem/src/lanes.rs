@@ -1,5 +1,6 @@
 //! Four f64 lanes: the numbers of four independent pairs side by side, for
-//! kernels that evaluate four pairs at once (`world::shaped`).
+//! kernels that evaluate four pairs at once (`world::shaped`, the rcr pairs;
+//! `world::round_lanes`, the touching pairs of a round 3D world).
 //!
 //! Every operation is the scalar operation applied lane by lane, written as a
 //! plain loop over four lanes so that the compiler turns it into one vector
@@ -253,6 +254,119 @@ impl Neg for V4 {
         V4 {
             x: -self.x,
             y: -self.y,
+        }
+    }
+}
+
+/// What the contact law needs of four vectors, one per lane, in 2D
+/// ([`V4`]) or 3D ([`V4x3`]): each operation that of [`crate::math::Vector`]
+/// on every lane, components in the same order.
+pub trait LaneVector:
+    Copy + Default + Add<Output = Self> + Sub<Output = Self> + Neg<Output = Self>
+{
+    /// The dot product, summed in component order.
+    fn dot(self, o: Self) -> F4;
+    #[inline(always)]
+    fn norm2(self) -> F4 {
+        self.dot(self)
+    }
+    /// `self * s` (each component times its lane's scalar).
+    fn scale(self, s: F4) -> Self;
+    /// `m ? a : b` per lane.
+    fn select(m: M4, a: Self, b: Self) -> Self;
+}
+
+impl LaneVector for V4 {
+    #[inline(always)]
+    fn dot(self, o: V4) -> F4 {
+        V4::dot(self, o)
+    }
+    #[inline(always)]
+    fn scale(self, s: F4) -> V4 {
+        V4::scale(self, s)
+    }
+    #[inline(always)]
+    fn select(m: M4, a: V4, b: V4) -> V4 {
+        V4::select(m, a, b)
+    }
+}
+
+/// Four 3D vectors, one per lane: the operations of `nalgebra::Vector3`
+/// component by component, as [`crate::math::Dim3`] writes them.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct V4x3 {
+    pub x: F4,
+    pub y: F4,
+    pub z: F4,
+}
+
+impl V4x3 {
+    /// `self × o` (`Dim3::cross_av` and `Dim3::cross_vv`: the same formula).
+    #[inline(always)]
+    pub fn cross(self, o: V4x3) -> V4x3 {
+        V4x3 {
+            x: self.y * o.z - self.z * o.y,
+            y: self.z * o.x - self.x * o.z,
+            z: self.x * o.y - self.y * o.x,
+        }
+    }
+}
+
+impl LaneVector for V4x3 {
+    #[inline(always)]
+    fn dot(self, o: V4x3) -> F4 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    #[inline(always)]
+    fn scale(self, s: F4) -> V4x3 {
+        V4x3 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+    #[inline(always)]
+    fn select(m: M4, a: V4x3, b: V4x3) -> V4x3 {
+        V4x3 {
+            x: F4::select(m, a.x, b.x),
+            y: F4::select(m, a.y, b.y),
+            z: F4::select(m, a.z, b.z),
+        }
+    }
+}
+
+impl Add for V4x3 {
+    type Output = V4x3;
+    #[inline(always)]
+    fn add(self, o: V4x3) -> V4x3 {
+        V4x3 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Sub for V4x3 {
+    type Output = V4x3;
+    #[inline(always)]
+    fn sub(self, o: V4x3) -> V4x3 {
+        V4x3 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+}
+
+impl Neg for V4x3 {
+    type Output = V4x3;
+    #[inline(always)]
+    fn neg(self) -> V4x3 {
+        V4x3 {
+            x: -self.x,
+            y: -self.y,
+            z: -self.z,
         }
     }
 }

@@ -286,6 +286,11 @@ fn main() {
     if std::env::var_os("REPRO_SCALAR_SHAPED").is_some_and(|v| v == "1") {
         dem::world::force_scalar_shaped(true);
     }
+    // REPRO_SCALAR_ROUND=1: the touching pairs of a round 3D world one at a
+    // time instead of four (the same bits; for benchmarks)
+    if std::env::var_os("REPRO_SCALAR_ROUND").is_some_and(|v| v == "1") {
+        dem::world::force_scalar_round(true);
+    }
     if matches!(
         cli.cmd,
         Cmd::Run { .. } | Cmd::Sim { .. } | Cmd::RunTask { .. }

@@ -43,6 +43,7 @@ mod limits;
 mod neighbors;
 mod observe;
 mod pairs;
+mod round_lanes;
 mod setup;
 mod shaped;
 mod state;
@@ -53,6 +54,7 @@ pub(crate) use cell::{CellState, PairEnergy};
 pub use observe::{ContactState, ParticleState};
 pub use pairs::MIN_BLOCK;
 pub(crate) use pairs::{BlockPlan, PairForce};
+pub use round_lanes::{force_scalar_round, lanes_on as round_lanes_on};
 pub use shaped::{force_scalar_shaped, lanes_on as shaped_lanes_on};
 pub(crate) use walls::{FeatureContact, WallSlot};
 

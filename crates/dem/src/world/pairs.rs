@@ -184,19 +184,19 @@ impl BlockPlan {
 /// put two dependent loads before every pair's distance test.
 #[derive(Clone, Copy)]
 pub(super) struct RoundView<'a, D: Dim> {
-    x: &'a [D::V],
-    r: &'a [f64],
-    v: &'a [D::V],
-    w: &'a [D::A],
-    inv_m: &'a [f64],
-    species: &'a [u32],
-    table: &'a crate::contact::PairTable,
-    contact: crate::contact::ContactOptions,
-    dt: f64,
-    max_overlap_fraction: f64,
+    pub(super) x: &'a [D::V],
+    pub(super) r: &'a [f64],
+    pub(super) v: &'a [D::V],
+    pub(super) w: &'a [D::A],
+    pub(super) inv_m: &'a [f64],
+    pub(super) species: &'a [u32],
+    pub(super) table: &'a crate::contact::PairTable,
+    pub(super) contact: crate::contact::ContactOptions,
+    pub(super) dt: f64,
+    pub(super) max_overlap_fraction: f64,
     /// The pair parameters when every particle has the same species (each
     /// pair's `table.get(s, s)`, looked up once per pass), else `None`.
-    uniform: Option<&'a crate::contact::PairParams>,
+    pub(super) uniform: Option<&'a crate::contact::PairParams>,
 }
 
 impl<'a, D: Dim> RoundView<'a, D> {
@@ -492,7 +492,10 @@ impl<D: Dim> World<D> {
     /// see: touching now, or at their last evaluation (flags ≠ 0), or
     /// remote; every other pair the kernel would leave after the same
     /// distance test, so the bits are the kernel's. Then the kernel runs
-    /// over the kept pairs in pair order. In the drum 86 % of the listed
+    /// over the kept pairs in pair order; with `LANES` (an open 3D world of
+    /// spheres) the kept local pairs go through it four at a time first
+    /// (`World::round_lanes`, the same bits per pair), and the pass over
+    /// the kept pairs reads their results back. In the drum 86 % of the listed
     /// pairs are apart; the row loop that passed over them one by one
     /// mispredicted at every touching pair and at most row ends, and each
     /// misprediction also emptied the window in which consecutive
@@ -507,7 +510,12 @@ impl<D: Dim> World<D> {
     /// `sums` is zero on entry and left zero.
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
-    fn rows_local<const HERTZ: bool, const PERIODIC: bool, const SHAPED: bool>(
+    fn rows_local<
+        const HERTZ: bool,
+        const PERIODIC: bool,
+        const SHAPED: bool,
+        const LANES: bool,
+    >(
         &self,
         i0: usize,
         i1: usize,
@@ -547,6 +555,13 @@ impl<D: Dim> World<D> {
                 let mut rec = rec;
                 let view = RoundView::of(self);
                 let mut kept = [0u32; WINDOW];
+                // (the lanes: the kept local pairs' places in `kept`, with
+                // room for the padding, and their results by place)
+                let mut cand = [0u32; WINDOW + 4];
+                let mut lane_out = vec![
+                    super::round_lanes::RoundOut::<D>::default();
+                    if LANES { WINDOW } else { 0 }
+                ];
                 let mut q = k_begin;
                 while q < k_end {
                     let qe = (q + WINDOW).min(k_end);
@@ -569,7 +584,45 @@ impl<D: Dim> World<D> {
                             n += keep as usize;
                         }
                     }
-                    for &k in &kept[..n] {
+                    if LANES {
+                        // the kept local pairs four at a time (the last
+                        // four filled up with copies of the last one), each
+                        // result at its place in `kept`
+                        let mut m = 0usize;
+                        for (p, &k) in kept[..n].iter().enumerate() {
+                            // SAFETY: k < js.len(); m ≤ p < WINDOW.
+                            unsafe {
+                                *cand.get_unchecked_mut(m) = p as u32;
+                                m += ((*js.get_unchecked(k as usize) as usize) < i1) as usize;
+                            }
+                        }
+                        if m > 0 {
+                            let last = cand[m - 1];
+                            cand[m..m.next_multiple_of(4)].fill(last);
+                        }
+                        for c in cand[..m.next_multiple_of(4)].chunks_exact(4) {
+                            let ss: [usize; 4] = std::array::from_fn(|q| c[q] as usize);
+                            let kk: [usize; 4] = std::array::from_fn(|q| kept[ss[q]] as usize);
+                            // SAFETY: k < k_end ≤ rows.len(), js.len().
+                            let (ii, jj) = unsafe {
+                                (
+                                    kk.map(|k| *rows.get_unchecked(k) as usize),
+                                    kk.map(|k| *js.get_unchecked(k) as usize),
+                                )
+                            };
+                            self.round_lanes::<HERTZ>(
+                                &view,
+                                ii,
+                                jj,
+                                kk.map(|k| k - kbase),
+                                ss,
+                                hist,
+                                flags,
+                                &mut lane_out,
+                            );
+                        }
+                    }
+                    for (p, &k) in kept[..n].iter().enumerate() {
                         let k = k as usize;
                         let o = k - kbase;
                         // SAFETY: o < hist.len(), flags.len() (asserted); i is
@@ -591,22 +644,39 @@ impl<D: Dim> World<D> {
                                 continue;
                             }
                             let mut opened = 0.0;
-                            let h2 = if SHAPED {
-                                hist2.get_unchecked_mut(o)
+                            let touch = if LANES {
+                                let e = lane_out.get_unchecked(p);
+                                if let Some(ratio) = e.over
+                                    && bad.is_none()
+                                {
+                                    *bad = Some((i, ratio));
+                                }
+                                e.touching.then(|| Hit {
+                                    force: e.force,
+                                    tq_i: e.tq_i,
+                                    tq_j: e.tq_j,
+                                    first: e.force,
+                                    second: D::V::zero(),
+                                    energy: PairEnergy::default(),
+                                })
                             } else {
-                                &mut spare
+                                let h2 = if SHAPED {
+                                    hist2.get_unchecked_mut(o)
+                                } else {
+                                    &mut spare
+                                };
+                                self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
+                                    &view,
+                                    i,
+                                    view.row(i),
+                                    j,
+                                    hist.get_unchecked_mut(o),
+                                    h2,
+                                    flags.get_unchecked_mut(o),
+                                    bad,
+                                    &mut opened,
+                                )
                             };
-                            let touch = self.pair_kernel::<HERTZ, PERIODIC, SHAPED>(
-                                &view,
-                                i,
-                                view.row(i),
-                                j,
-                                hist.get_unchecked_mut(o),
-                                h2,
-                                flags.get_unchecked_mut(o),
-                                bad,
-                                &mut opened,
-                            );
                             if PERIODIC && opened != 0.0 {
                                 energy[o].friction = opened;
                             }
@@ -873,8 +943,12 @@ impl<D: Dim> World<D> {
                         this.rows_local_shaped::<HERTZ>(
                             i0, i1, kb[b], hb, h2b, flb, rem, rec, fb, tb, tch, &mut bad,
                         );
+                    } else if !PERIODIC && !SHAPED && D::D == 3 && super::round_lanes::lanes_on() {
+                        this.rows_local::<HERTZ, PERIODIC, SHAPED, true>(
+                            i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, sb, &mut bad,
+                        );
                     } else {
-                        this.rows_local::<HERTZ, PERIODIC, SHAPED>(
+                        this.rows_local::<HERTZ, PERIODIC, SHAPED, false>(
                             i0, i1, kb[b], hb, h2b, flb, rem, rec, eb, fb, tb, tch, sb, &mut bad,
                         );
                     }
@@ -930,7 +1004,7 @@ mod tests {
     /// A dense jittered lattice of 17³ spheres (more than four blocks of
     /// `MIN_BLOCK`), nearest neighbours overlapping, with random velocities
     /// and spins, of two species at random or all of species 0.
-    fn lattice(law: LawKind, mixed: bool) -> World<Dim3> {
+    fn lattice(law: LawKind, mixed: bool, rotate: bool) -> World<Dim3> {
         let mat = Material {
             density: 2500.0,
             youngs_modulus: 1e8,
@@ -958,6 +1032,13 @@ mod tests {
             ..Default::default()
         };
         cfg.contact.law = law;
+        if rotate {
+            // the other spring rule, the normal force clipped at zero, and
+            // an overlap limit the lattice's closest pairs pass
+            cfg.contact.spring_rotation = crate::contact::SpringRotation::Rotate;
+            cfg.contact.limit_force = true;
+            cfg.max_overlap_fraction = 0.05;
+        }
         let mut w = World::new(cfg, table, vec![mat, mat]);
         let mut rng = crate::rng::Rng::new(11);
         let (m, a) = (17, 0.00195);
@@ -993,7 +1074,10 @@ mod tests {
 
     /// The serial loop of the module's invariant, written out plainly over
     /// the list, on copies of the springs and flags.
-    fn serial<const HERTZ: bool>(w: &World<Dim3>) -> (V3s, V3s, V3s, Vec<u8>) {
+    #[allow(clippy::type_complexity)]
+    fn serial<const HERTZ: bool>(
+        w: &World<Dim3>,
+    ) -> (V3s, V3s, V3s, Vec<u8>, Option<(usize, f64)>) {
         let n = w.len();
         let view = RoundView::of(w);
         let (mut hist, mut flags) = (w.hist.clone(), w.pflags.clone());
@@ -1026,7 +1110,7 @@ mod tests {
             f[i] += fo;
             t[i] += to;
         }
-        (f, t, hist, flags)
+        (f, t, hist, flags, bad)
     }
 
     fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
@@ -1035,26 +1119,36 @@ mod tests {
             .collect()
     }
 
-    /// The pair pass gives the serial loop's forces, torques, springs and
-    /// flags bit for bit with 1, 2 and 4 threads (1, 2 and 4 blocks, so
-    /// with pairs crossing blocks), for both laws, one species or two.
+    /// The pair pass gives the serial loop's forces, torques, springs,
+    /// flags and first overlap report bit for bit with 1, 2 and 4 threads
+    /// (1, 2 and 4 blocks, so with pairs crossing blocks), for both laws,
+    /// one species or two, projected springs or turned ones with the normal
+    /// force clipped, with the kept pairs in lanes (`world::round_lanes`)
+    /// and through the scalar kernel.
     #[test]
     fn pair_pass_is_the_serial_loop_for_any_thread_count() {
-        fn check<const HERTZ: bool>(law: LawKind, mixed: bool) {
+        fn check<const HERTZ: bool>(law: LawKind, mixed: bool, rotate: bool) {
             let state = rayon::ThreadPoolBuilder::new()
                 .num_threads(1)
                 .build()
                 .unwrap()
                 .install(|| {
-                    let mut w = lattice(law, mixed);
+                    let mut w = lattice(law, mixed, rotate);
+                    w.cfg.max_overlap_fraction = 0.4;
                     // springs to carry, some sliding, some contacts opened
                     for _ in 0..40 {
                         w.step().unwrap();
                     }
                     w.save_state()
                 });
-            let mut reference = lattice(law, mixed);
-            reference.restore_state(&state).unwrap();
+            // the state, spread by 1 % so that some contacts open in the
+            // pass (their springs to clear), as every run below sees it
+            let spread = |w: &mut World<Dim3>| {
+                w.restore_state(&state).unwrap();
+                w.x.iter_mut().for_each(|x| *x *= 1.01);
+            };
+            let mut reference = lattice(law, mixed, rotate);
+            spread(&mut reference);
             let touching = reference.pflags.iter().filter(|&&f| f & 1 != 0).count();
             let sliding = reference.pflags.iter().filter(|&&f| f & 2 != 0).count();
             let pairs = reference.nl.pairs();
@@ -1062,26 +1156,50 @@ mod tests {
                 touching > pairs / 10 && touching < pairs && sliding > 0,
                 "{touching} touching, {sliding} sliding of {pairs} pairs"
             );
-            let (f, t, hist, flags) = serial::<HERTZ>(&reference);
-            for threads in [1, 2, 4] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let mut w = lattice(law, mixed);
-                w.restore_state(&state).unwrap();
-                pool.install(|| w.pair_forces::<HERTZ, false, false>());
-                assert_eq!(w.plan.pb.len(), threads + 1);
-                assert_eq!(w.plan.remote.is_empty(), threads == 1);
-                let what = format!("{law:?}, mixed {mixed}, {threads} threads");
-                assert!(bits(&w.f) == bits(&f), "forces, {what}");
-                assert!(bits(&w.t) == bits(&t), "torques, {what}");
-                assert!(bits(&w.hist) == bits(&hist), "springs, {what}");
-                assert!(w.pflags == flags, "flags, {what}");
+            let (f, t, hist, flags, bad) = serial::<HERTZ>(&reference);
+            let opened = (reference.pflags.iter().zip(&flags))
+                .filter(|&(&a, &b)| a != 0 && b == 0)
+                .count();
+            assert!(opened > 0 && opened < touching, "{opened} contacts opened");
+            assert_eq!(bad.is_some(), rotate, "the overlap limit's test");
+            for scalar in [false, true] {
+                for threads in [1, 2, 4] {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap();
+                    let mut w = lattice(law, mixed, rotate);
+                    spread(&mut w);
+                    crate::world::force_scalar_round(scalar);
+                    let (b, _) = pool.install(|| w.pair_forces::<HERTZ, false, false>());
+                    crate::world::force_scalar_round(false);
+                    assert_eq!(w.plan.pb.len(), threads + 1);
+                    assert_eq!(w.plan.remote.is_empty(), threads == 1);
+                    let what = format!(
+                        "{law:?}, mixed {mixed}, rotate {rotate}, scalar {scalar}, {threads} threads"
+                    );
+                    assert!(bits(&w.f) == bits(&f), "forces, {what}");
+                    assert!(bits(&w.t) == bits(&t), "torques, {what}");
+                    assert!(bits(&w.hist) == bits(&hist), "springs, {what}");
+                    assert!(w.pflags == flags, "flags, {what}");
+                    // (with one block, the serial loop's first report;
+                    // with more, each block reports its own first)
+                    if threads == 1 {
+                        assert_eq!(
+                            b.map(|(i, r)| (i, r.to_bits())),
+                            bad.map(|(i, r)| (i, r.to_bits())),
+                            "overlap report, {what}"
+                        );
+                    } else {
+                        assert_eq!(b.is_some(), bad.is_some(), "overlap report, {what}");
+                    }
+                }
             }
         }
-        check::<false>(LawKind::Linear, true);
-        check::<false>(LawKind::Linear, false);
-        check::<true>(LawKind::HertzMindlin, true);
+        check::<false>(LawKind::Linear, true, false);
+        check::<false>(LawKind::Linear, false, false);
+        check::<false>(LawKind::Linear, true, true);
+        check::<true>(LawKind::HertzMindlin, true, false);
+        check::<true>(LawKind::HertzMindlin, false, true);
     }
 }

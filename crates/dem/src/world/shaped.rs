@@ -20,7 +20,7 @@
 //! ones from (2), everything summed as the serial loop sums it.
 
 use super::{PairForce, World};
-use crate::contact::{ContactOptions, SpringRotation};
+use crate::contact::{ContactOptions, LawLanes, contact_force_lanes};
 use crate::lanes::{F4, M4, V4};
 use crate::math::{Dim, Vector};
 use crate::shape::{Body, side_side_cos};
@@ -84,14 +84,6 @@ struct Evaluated<D: Dim> {
     bad: Option<f64>,
 }
 
-/// The contact law's per-lane result (one of a pair's points).
-#[derive(Copy, Clone)]
-struct LawLanes {
-    force: V4,
-    sliding: M4,
-    spring: V4,
-}
-
 #[inline(always)]
 fn v4<D: Dim>(f: impl Fn(usize) -> D::V) -> V4 {
     let v: [D::V; 4] = std::array::from_fn(f);
@@ -109,74 +101,6 @@ fn lane_v<D: Dim>(v: V4, k: usize) -> D::V {
 #[inline(always)]
 fn lane_a<D: Dim>(a: F4, k: usize) -> D::A {
     D::A::from_fn(|_| a.0[k])
-}
-
-/// `contact::contact_force` lane by lane (its open-world outputs only: the
-/// force, whether it slides, the new spring).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn law_lanes<const HERTZ: bool>(
-    opts: &ContactOptions,
-    dt: f64,
-    kn0: F4,
-    kt0: F4,
-    cn: F4,
-    ct: F4,
-    mu: F4,
-    n: V4,
-    delta: F4,
-    vc: V4,
-    mstar: F4,
-    rstar: F4,
-    xi: V4,
-) -> LawLanes {
-    let dt4 = F4::splat(dt);
-    let zero = F4::splat(0.0);
-    let vn = vc.dot(n);
-    let vt = vc - n.scale(vn);
-    let (kn, kt, gn, gt) = if HERTZ {
-        let s = (rstar * delta).sqrt();
-        let sm = (s * mstar).sqrt();
-        (kn0 * s, kt0 * s, cn * sm, ct * sm)
-    } else {
-        let sm = mstar.sqrt();
-        (kn0, kt0, cn * sm, ct * sm)
-    };
-    let mut fnm = kn * delta - gn * vn;
-    if opts.limit_force {
-        fnm = F4::select(fnm.lt(zero), zero, fnm);
-    }
-    let s = match opts.spring_rotation {
-        SpringRotation::Project => {
-            let s = xi + vt.scale(dt4);
-            s - n.scale(s.dot(n))
-        }
-        SpringRotation::Rotate => {
-            let old2 = xi.norm2();
-            let s = xi - n.scale(xi.dot(n));
-            let new2 = s.norm2();
-            let s = V4::select(new2.gt(zero), s.scale((old2 / new2).sqrt()), s);
-            s + vt.scale(dt4)
-        }
-    };
-    let fs = s.scale(-kt);
-    let fs2 = fs.norm2();
-    let cap = mu * fnm.abs();
-    let sliding = fs2.gt(cap * cap);
-    let fsm = fs2.sqrt();
-    let ft_slide = fs.scale(cap / fsm);
-    let spring_slide = V4::select(
-        kt.gt(zero),
-        ft_slide.scale(F4::splat(-1.0) / kt),
-        V4::default(),
-    );
-    let ft_stick = fs - vt.scale(gt);
-    let ft = V4::select(sliding, ft_slide, ft_stick);
-    LawLanes {
-        force: n.scale(fnm) + ft,
-        sliding,
-        spring: V4::select(sliding, spring_slide, s),
-    }
 }
 
 /// What the contact law needs of a pair's two bodies, per lane.
@@ -205,10 +129,10 @@ fn law_at<const HERTZ: bool>(
     b: &PairLanes,
     pt: &PointLanes,
     h: V4,
-) -> (LawLanes, F4, F4) {
+) -> (LawLanes<V4>, F4, F4) {
     let (li, lj) = (pt.point - b.ci, pt.point - b.cj);
     let vc = (b.vi + li.turned_by(b.wi)) - (b.vj + lj.turned_by(b.wj));
-    let law = law_lanes::<HERTZ>(
+    let law = contact_force_lanes::<HERTZ, V4>(
         opts, dt, b.kn, b.kt, b.cn, b.ct, b.mu, pt.normal, pt.delta, vc, b.mstar, b.rstar, h,
     );
     let (ti, tj) = (li.cross(law.force), lj.cross(-law.force));
