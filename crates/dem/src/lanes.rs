@@ -15,6 +15,7 @@
 //! but the wasted arithmetic.
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Four f64 lanes.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
@@ -177,6 +178,58 @@ impl Not for M4 {
     }
 }
 
+/// A switch that makes a lanes kernel give way to its scalar kernel (the
+/// same bits either way), to compare the two in tests and benchmarks.
+pub struct ScalarSwitch(AtomicBool);
+
+impl ScalarSwitch {
+    pub const fn new() -> Self {
+        ScalarSwitch(AtomicBool::new(false))
+    }
+    /// The scalar kernel (`true`) or the lanes again (`false`).
+    pub fn force_scalar(&self, on: bool) {
+        self.0.store(on, Ordering::Relaxed);
+    }
+    /// Whether the lanes run.
+    #[inline(always)]
+    pub fn lanes_on(&self) -> bool {
+        !self.0.load(Ordering::Relaxed)
+    }
+}
+
+impl Default for ScalarSwitch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// `+`, `−` and unary `−` of a lane vector type, component by component.
+macro_rules! lane_vector_ops {
+    ($t:ident { $($c:ident),+ }) => {
+        impl Add for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn add(self, o: $t) -> $t {
+                $t { $($c: self.$c + o.$c),+ }
+            }
+        }
+        impl Sub for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn sub(self, o: $t) -> $t {
+                $t { $($c: self.$c - o.$c),+ }
+            }
+        }
+        impl Neg for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn neg(self) -> $t {
+                $t { $($c: -self.$c),+ }
+            }
+        }
+    };
+}
+
 /// Four 2D vectors, one per lane: the operations of `nalgebra::Vector2`
 /// component by component (`dot` is `x·x′ + y·y′`, as
 /// [`crate::math::Vector::dot`]).
@@ -225,38 +278,7 @@ impl V4 {
     }
 }
 
-impl Add for V4 {
-    type Output = V4;
-    #[inline(always)]
-    fn add(self, o: V4) -> V4 {
-        V4 {
-            x: self.x + o.x,
-            y: self.y + o.y,
-        }
-    }
-}
-
-impl Sub for V4 {
-    type Output = V4;
-    #[inline(always)]
-    fn sub(self, o: V4) -> V4 {
-        V4 {
-            x: self.x - o.x,
-            y: self.y - o.y,
-        }
-    }
-}
-
-impl Neg for V4 {
-    type Output = V4;
-    #[inline(always)]
-    fn neg(self) -> V4 {
-        V4 {
-            x: -self.x,
-            y: -self.y,
-        }
-    }
-}
+lane_vector_ops!(V4 { x, y });
 
 /// What the contact law needs of four vectors, one per lane, in 2D
 /// ([`V4`]) or 3D ([`V4x3`]): each operation that of [`crate::math::Vector`]
@@ -335,41 +357,7 @@ impl LaneVector for V4x3 {
     }
 }
 
-impl Add for V4x3 {
-    type Output = V4x3;
-    #[inline(always)]
-    fn add(self, o: V4x3) -> V4x3 {
-        V4x3 {
-            x: self.x + o.x,
-            y: self.y + o.y,
-            z: self.z + o.z,
-        }
-    }
-}
-
-impl Sub for V4x3 {
-    type Output = V4x3;
-    #[inline(always)]
-    fn sub(self, o: V4x3) -> V4x3 {
-        V4x3 {
-            x: self.x - o.x,
-            y: self.y - o.y,
-            z: self.z - o.z,
-        }
-    }
-}
-
-impl Neg for V4x3 {
-    type Output = V4x3;
-    #[inline(always)]
-    fn neg(self) -> V4x3 {
-        V4x3 {
-            x: -self.x,
-            y: -self.y,
-            z: -self.z,
-        }
-    }
-}
+lane_vector_ops!(V4x3 { x, y, z });
 
 #[cfg(test)]
 mod tests {

@@ -18,24 +18,23 @@
 use super::World;
 use super::pairs::RoundView;
 use crate::contact::{PairParams, contact_force_lanes};
-use crate::lanes::{F4, LaneVector, M4, V4x3};
+use crate::lanes::{F4, LaneVector, M4, ScalarSwitch, V4x3};
 use crate::math::{Dim, Vector};
-use std::sync::atomic::{AtomicBool, Ordering};
 
-static FORCED_SCALAR: AtomicBool = AtomicBool::new(false);
+static SCALAR: ScalarSwitch = ScalarSwitch::new();
 
 /// Make the pair pass run a round 3D world's kept pairs through the scalar
 /// kernel (`true`) or the lanes again (`false`): the same bits either way,
 /// so this exists to compare the two (tests, benchmarks), as
 /// `force_scalar_shaped` does for the rcr lanes.
 pub fn force_scalar_round(on: bool) {
-    FORCED_SCALAR.store(on, Ordering::Relaxed);
+    SCALAR.force_scalar(on);
 }
 
 /// Whether the pair pass runs a round 3D world's kept pairs in lanes.
 #[inline(always)]
 pub fn lanes_on() -> bool {
-    !FORCED_SCALAR.load(Ordering::Relaxed)
+    SCALAR.lanes_on()
 }
 
 /// A kept local pair's result from the lanes: what the scalar kernel's

@@ -21,24 +21,23 @@
 
 use super::{PairForce, World};
 use crate::contact::{ContactOptions, LawLanes, contact_force_lanes};
-use crate::lanes::{F4, M4, V4};
+use crate::lanes::{F4, M4, ScalarSwitch, V4};
 use crate::math::{Dim, Vector};
 use crate::shape::{Body, side_side_cos};
-use std::sync::atomic::{AtomicBool, Ordering};
 
-static FORCED_SCALAR: AtomicBool = AtomicBool::new(false);
+static SCALAR: ScalarSwitch = ScalarSwitch::new();
 
 /// Make the pair pass use the scalar shaped kernel instead of the lanes
 /// (`true`) or the lanes again (`false`): the same bits either way, so this
 /// exists to compare the two (tests, benchmarks), as `isa::force_baseline`.
 pub fn force_scalar_shaped(on: bool) {
-    FORCED_SCALAR.store(on, Ordering::Relaxed);
+    SCALAR.force_scalar(on);
 }
 
 /// Whether the pair pass runs shaped rows through the lanes.
 #[inline(always)]
 pub fn lanes_on() -> bool {
-    !FORCED_SCALAR.load(Ordering::Relaxed)
+    SCALAR.lanes_on()
 }
 
 /// Whether `shape::segment_contacts` may find a side–side contact of i and
