@@ -620,12 +620,15 @@ fn disk_in_rough_rotating_circle_ends_moving_with_the_wall_2d() {
     corotation::<Dim2>(MassModel::Sphere);
 }
 
-fn run_with_threads(threads: usize) -> Vec<u8> {
+/// A settling cluster on a plane with `threads` threads, the touching
+/// pairs through the round kernel in lanes or (`scalar`) one at a time.
+fn run_with_threads(threads: usize, scalar: bool) -> Vec<u8> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
+        dem::world::force_scalar_round(scalar);
         let mut w = cluster::<Dim3>(1500, 9);
         w.cfg.gravity = v3(0.0, 0.0, -9.81);
         w.cfg.resort_every = 1;
@@ -636,16 +639,21 @@ fn run_with_threads(threads: usize) -> Vec<u8> {
         for _ in 0..1500 {
             w.step().unwrap();
         }
+        dem::world::force_scalar_round(false);
         assert!(w.rebuilds() > 3);
         w.state_bytes()
     })
 }
 
+/// The same state bits for 1, 2 and 4 threads, and with the round lanes or
+/// the scalar kernel, over a run with rebuilds, re-sorts and a wall.
 #[test]
 fn bitwise_identical_for_1_2_4_threads() {
-    let a = run_with_threads(1);
-    assert_eq!(a, run_with_threads(2));
-    assert_eq!(a, run_with_threads(4));
+    let a = run_with_threads(1, false);
+    assert_eq!(a, run_with_threads(2, false));
+    assert_eq!(a, run_with_threads(4, false));
+    assert_eq!(a, run_with_threads(1, true));
+    assert_eq!(a, run_with_threads(2, true));
 }
 
 #[test]
@@ -886,7 +894,7 @@ fn random_packing_settles_until_the_kinetic_energy_criterion_holds() {
 /// baseline build. The only test of this binary that sets the choice.
 #[test]
 fn avx2_and_baseline_builds_give_the_same_bits_3d() {
-    match dem::isa::with_each_build(|| run_with_threads(1)) {
+    match dem::isa::with_each_build(|| run_with_threads(1, false)) {
         Some((fast, base)) => assert!(fast == base, "the AVX2 build changed the state"),
         None => eprintln!("not testable here: this CPU has no AVX2"),
     }
