@@ -365,6 +365,30 @@ pub struct LawLanes<L> {
     pub spring: L,
 }
 
+/// The pair parameters of four contacts, one per lane.
+#[derive(Copy, Clone)]
+pub struct ParamLanes {
+    pub kn: F4,
+    pub kt: F4,
+    pub cn: F4,
+    pub ct: F4,
+    pub mu: F4,
+}
+
+impl ParamLanes {
+    #[inline(always)]
+    pub fn of(p: &[PairParams; 4]) -> Self {
+        let f = |g: fn(&PairParams) -> f64| F4::from_fn(|q| g(&p[q]));
+        ParamLanes {
+            kn: f(|p| p.kn),
+            kt: f(|p| p.kt),
+            cn: f(|p| p.cn),
+            ct: f(|p| p.ct),
+            mu: f(|p| p.mu),
+        }
+    }
+}
+
 /// [`contact_force`] on four contacts at once, one per lane, in 2D or 3D
 /// (`L`: [`crate::lanes::V4`] or [`crate::lanes::V4x3`]); its open-world
 /// outputs only (the force, whether it slides, the new spring `xi`). Every
@@ -377,11 +401,7 @@ pub struct LawLanes<L> {
 pub fn contact_force_lanes<const HERTZ: bool, L: LaneVector>(
     opts: &ContactOptions,
     dt: f64,
-    kn0: F4,
-    kt0: F4,
-    cn: F4,
-    ct: F4,
-    mu: F4,
+    p: &ParamLanes,
     n: L,
     delta: F4,
     vc: L,
@@ -391,6 +411,7 @@ pub fn contact_force_lanes<const HERTZ: bool, L: LaneVector>(
 ) -> LawLanes<L> {
     let dt4 = F4::splat(dt);
     let zero = F4::splat(0.0);
+    let (kn0, kt0, cn, ct, mu) = (p.kn, p.kt, p.cn, p.ct, p.mu);
     let vn = vc.dot(n);
     let vt = vc - n.scale(vn);
     let (kn, kt, gn, gt) = if HERTZ {

@@ -9,7 +9,7 @@
 //! hashes for 1 and 2 threads).
 
 use super::{PairEnergy, World};
-use crate::contact::{ContactInput, contact_force};
+use crate::contact::{ContactInput, PairParams, ParamLanes, contact_force};
 use crate::math::{Dim, Vector};
 use crate::neighbor::VerletList;
 use crate::shape::{Body, segment_contacts};
@@ -373,6 +373,25 @@ impl<D: Dim> World<D> {
             d = c.image::<D>(d);
         }
         (d, rj, ri + rj)
+    }
+
+    /// The pair parameters of four pairs (i, j) = (`ii[q]`, `jj[q]`), one
+    /// per lane, for the lanes kernels: looked up once when every particle
+    /// has one species, else per lane.
+    #[inline(always)]
+    pub(super) fn lane_params(&self, ii: &[usize; 4], jj: &[usize; 4]) -> ParamLanes {
+        let params: [PairParams; 4] = match self.uniform_species {
+            Some(s) => [*self.table.get(s as usize, s as usize); 4],
+            // SAFETY: i, j < len() (the Verlet list), and `species` has
+            // len() entries.
+            None => std::array::from_fn(|q| unsafe {
+                *self.table.get(
+                    *self.species.get_unchecked(ii[q]) as usize,
+                    *self.species.get_unchecked(jj[q]) as usize,
+                )
+            }),
+        };
+        ParamLanes::of(&params)
     }
 
     /// Particle `k` as the narrow phase sees it (a shaped world: open, so

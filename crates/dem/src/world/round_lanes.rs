@@ -17,7 +17,7 @@
 
 use super::World;
 use super::pairs::RoundView;
-use crate::contact::{PairParams, contact_force_lanes};
+use crate::contact::contact_force_lanes;
 use crate::lanes::{F4, LaneVector, M4, ScalarSwitch, V4x3};
 use crate::math::{Dim, Vector};
 
@@ -38,7 +38,7 @@ pub fn lanes_on() -> bool {
 }
 
 /// A kept local pair's result from the lanes: what the scalar kernel's
-/// `Hit` gives the row sums (all +0 when apart), and the overlap ratio
+/// `Hit` gives the row sums (meaningful only when `touching`), and the overlap ratio
 /// δ / min(r_i, r_j) when the overlap is past the limit.
 #[derive(Copy, Clone, Debug, Default)]
 pub(super) struct RoundOut<D: Dim> {
@@ -136,27 +136,10 @@ impl<D: Dim> World<D> {
         let half = F4::splat(0.5);
         let (ai, aj) = (ri - half * delta, rj - half * delta);
         let vc = (vi - vj) - (wi.scale(ai) + wj.scale(aj)).cross(nrm);
-        // (every lane's pair parameters the same when every particle has
-        // one species: looked up once, not per lane)
-        let params: [PairParams; 4] = match view.uniform {
-            Some(p) => [*p; 4],
-            // SAFETY: as above.
-            None => std::array::from_fn(|q| unsafe {
-                *view.table.get(
-                    *view.species.get_unchecked(ii[q]) as usize,
-                    *view.species.get_unchecked(jj[q]) as usize,
-                )
-            }),
-        };
-        let pf = |f: fn(&PairParams) -> f64| F4::from_fn(|q| f(&params[q]));
         let law = contact_force_lanes::<HERTZ, V4x3>(
             &view.contact,
             view.dt,
-            pf(|p| p.kn),
-            pf(|p| p.kt),
-            pf(|p| p.cn),
-            pf(|p| p.ct),
-            pf(|p| p.mu),
+            &self.lane_params(&ii, &jj),
             nrm,
             delta,
             vc,
@@ -165,13 +148,10 @@ impl<D: Dim> World<D> {
             h,
         );
         let nxft = nrm.cross(law.ft);
-        // what each lane writes, chosen in the lanes: apart, the forces are
-        // +0 and the spring is cleared where the pair touched at its last
-        // evaluation, kept (zero) where it did not
+        // the spring each lane writes: apart, cleared where the pair touched
+        // at its last evaluation, kept (zero) where it did not
         let none = V4x3::default();
-        let force = V4x3::select(touching, law.force, none);
-        let tq_i = V4x3::select(touching, nxft.scale(-ai), none);
-        let tq_j = V4x3::select(touching, nxft.scale(-aj), none);
+        let (tq_i, tq_j) = (nxft.scale(-ai), nxft.scale(-aj));
         let spring = V4x3::select(touching, law.spring, V4x3::select(was, none, h));
         for q in 0..4 {
             let on = touching.at(q);
@@ -181,7 +161,7 @@ impl<D: Dim> World<D> {
                 *hist.get_unchecked_mut(oo[q]) = lane(spring, q);
                 *flags.get_unchecked_mut(oo[q]) = flag;
                 *out.get_unchecked_mut(ss[q]) = RoundOut {
-                    force: lane(force, q),
+                    force: lane(law.force, q),
                     tq_i: lane(tq_i, q),
                     tq_j: lane(tq_j, q),
                     touching: on,

@@ -20,7 +20,7 @@
 //! ones from (2), everything summed as the serial loop sums it.
 
 use super::{PairForce, World};
-use crate::contact::{ContactOptions, LawLanes, contact_force_lanes};
+use crate::contact::{ContactOptions, LawLanes, ParamLanes, contact_force_lanes};
 use crate::lanes::{F4, M4, ScalarSwitch, V4};
 use crate::math::{Dim, Vector};
 use crate::shape::{Body, side_side_cos};
@@ -110,11 +110,7 @@ struct PairLanes {
     vj: V4,
     wi: F4,
     wj: F4,
-    kn: F4,
-    kt: F4,
-    cn: F4,
-    ct: F4,
-    mu: F4,
+    params: ParamLanes,
     mstar: F4,
     rstar: F4,
 }
@@ -132,7 +128,7 @@ fn law_at<const HERTZ: bool>(
     let (li, lj) = (pt.point - b.ci, pt.point - b.cj);
     let vc = (b.vi + li.turned_by(b.wi)) - (b.vj + lj.turned_by(b.wj));
     let law = contact_force_lanes::<HERTZ, V4>(
-        opts, dt, b.kn, b.kt, b.cn, b.ct, b.mu, pt.normal, pt.delta, vc, b.mstar, b.rstar, h,
+        opts, dt, &b.params, pt.normal, pt.delta, vc, b.mstar, b.rstar, h,
     );
     let (ti, tj) = (li.cross(law.force), lj.cross(-law.force));
     (law, ti, tj)
@@ -259,25 +255,7 @@ impl<D: Dim> World<D> {
                 M4::of(*self.id.get_unchecked(ii[k]) < *self.id.get_unchecked(jj[k]))
             }))
         };
-        // (every lane's pair parameters the same when every particle has
-        // one species: looked up once, not per lane)
-        let params: [_; 4] = match self.uniform_species {
-            Some(s) => [*self.table.get(s as usize, s as usize); 4],
-            None => std::array::from_fn(|k| unsafe {
-                *self.table.get(
-                    *self.species.get_unchecked(ii[k]) as usize,
-                    *self.species.get_unchecked(jj[k]) as usize,
-                )
-            }),
-        };
-        let pf = |f: fn(&crate::contact::PairParams) -> f64| F4::from_fn(|k| f(&params[k]));
-        let (kn, kt, cn, ct, mu) = (
-            pf(|p| p.kn),
-            pf(|p| p.kt),
-            pf(|p| p.cn),
-            pf(|p| p.ct),
-            pf(|p| p.mu),
-        );
+        let params = self.lane_params(&ii, &jj);
         let zero = F4::splat(0.0);
 
         // shape::segment_contacts: the side–side test and its interval
@@ -345,11 +323,7 @@ impl<D: Dim> World<D> {
             vj,
             wi,
             wj,
-            kn,
-            kt,
-            cn,
-            ct,
-            mu,
+            params,
             mstar,
             rstar: if HERTZ { rstar } else { zero },
         };
