@@ -394,8 +394,8 @@ impl ParamLanes {
 /// outputs only (the force, whether it slides, the new spring `xi`). Every
 /// lane does the scalar law's operations in its order, both sides of the
 /// Coulomb branch computed and one kept, so each lane holds the bits the
-/// scalar law gives (tests `lanes_give_the_scalar_kernel_bits`,
-/// `round_lanes_give_the_scalar_kernel_bits`).
+/// scalar law gives (tests `lanes_and_scalar_shaped_kernels_give_the_same_bits`,
+/// `pair_pass_is_the_serial_loop_for_any_thread_count`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn contact_force_lanes<const HERTZ: bool, L: LaneVector>(

@@ -622,20 +622,19 @@ fn disk_in_rough_rotating_circle_ends_moving_with_the_wall_2d() {
 
 /// A settling cluster on a plane with `threads` threads, the touching
 /// pairs through the round kernel in lanes or (`scalar`) one at a time.
-fn run_with_threads(threads: usize, scalar: bool) -> Vec<u8> {
+fn run_with_threads<D: Dim>(threads: usize, scalar: bool) -> Vec<u8> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
         dem::world::force_scalar_round(scalar);
-        let mut w = cluster::<Dim3>(1500, 9);
-        w.cfg.gravity = v3(0.0, 0.0, -9.81);
+        let mut w = cluster::<D>(1500, 9);
+        // (down is the last axis: z in 3D, y in 2D)
+        let down = |g: f64| D::V::from_fn(|k| if k + 1 == D::D { g } else { 0.0 });
+        w.cfg.gravity = down(-9.81);
         w.cfg.resort_every = 1;
-        w.add_wall(
-            Box::new(Plane::new(v3(0.0, 0.0, 0.0), v3(0.0, 0.0, 1.0))),
-            1,
-        );
+        w.add_wall(Box::new(Plane::new(D::V::zero(), down(1.0))), 1);
         for _ in 0..1500 {
             w.step().unwrap();
         }
@@ -645,15 +644,22 @@ fn run_with_threads(threads: usize, scalar: bool) -> Vec<u8> {
     })
 }
 
-/// The same state bits for 1, 2 and 4 threads, and with the round lanes or
-/// the scalar kernel, over a run with rebuilds, re-sorts and a wall.
+/// The same state bits for 1, 2 and 4 threads over a run with rebuilds,
+/// re-sorts and a wall, in 3D and in 2D, and in 3D with the round lanes or
+/// the scalar kernel (2D has the scalar kernel only).
 #[test]
 fn bitwise_identical_for_1_2_4_threads() {
-    let a = run_with_threads(1, false);
-    assert_eq!(a, run_with_threads(2, false));
-    assert_eq!(a, run_with_threads(4, false));
-    assert_eq!(a, run_with_threads(1, true));
-    assert_eq!(a, run_with_threads(2, true));
+    fn check<D: Dim>() {
+        let a = run_with_threads::<D>(1, false);
+        assert_eq!(a, run_with_threads::<D>(2, false));
+        assert_eq!(a, run_with_threads::<D>(4, false));
+        if D::D == 3 {
+            assert_eq!(a, run_with_threads::<D>(1, true));
+            assert_eq!(a, run_with_threads::<D>(2, true));
+        }
+    }
+    check::<Dim3>();
+    check::<Dim2>();
 }
 
 #[test]
@@ -893,8 +899,14 @@ fn random_packing_settles_until_the_kinetic_energy_criterion_holds() {
 /// the CPU has it (`dem::isa`): the same operations, so the same bits as the
 /// baseline build. The only test of this binary that sets the choice.
 #[test]
-fn avx2_and_baseline_builds_give_the_same_bits_3d() {
-    match dem::isa::with_each_build(|| run_with_threads(1, false)) {
+fn avx2_and_baseline_builds_give_the_same_bits_2d_and_3d() {
+    let both = || {
+        (
+            run_with_threads::<Dim3>(1, false),
+            run_with_threads::<Dim2>(1, false),
+        )
+    };
+    match dem::isa::with_each_build(both) {
         Some((fast, base)) => assert!(fast == base, "the AVX2 build changed the state"),
         None => eprintln!("not testable here: this CPU has no AVX2"),
     }

@@ -1016,14 +1016,13 @@ impl<D: Dim> World<D> {
 mod tests {
     use super::*;
     use crate::contact::{LawKind, Material, PairParams, PairTable, TangentialDamping};
-    use crate::math::Dim3;
+    use crate::math::{Dim2, Dim3};
     use crate::world::{MassModel, ParticleInit, WorldConfig};
-    use nalgebra::Vector3;
 
-    /// A dense jittered lattice of 17³ spheres (more than four blocks of
-    /// `MIN_BLOCK`), nearest neighbours overlapping, with random velocities
-    /// and spins, of two species at random or all of species 0.
-    fn lattice(law: LawKind, mixed: bool, rotate: bool) -> World<Dim3> {
+    /// A dense jittered lattice of 17³ spheres or 70² disks (more than four
+    /// blocks of `MIN_BLOCK`), nearest neighbours overlapping, with random
+    /// velocities and spins, of two species at random or all of species 0.
+    fn lattice<D: Dim>(law: LawKind, mixed: bool, rotate: bool) -> World<D> {
         let mat = Material {
             density: 2500.0,
             youngs_modulus: 1e8,
@@ -1045,7 +1044,7 @@ mod tests {
         table.set(0, 0, p00);
         table.set(1, 1, p11);
         table.set(0, 1, p01);
-        let mut cfg = WorldConfig::<Dim3> {
+        let mut cfg = WorldConfig::<D> {
             dt: 2e-6,
             mass_model: MassModel::Sphere,
             ..Default::default()
@@ -1056,21 +1055,23 @@ mod tests {
             // an overlap limit the lattice's closest pairs pass
             cfg.contact.spring_rotation = crate::contact::SpringRotation::Rotate;
             cfg.contact.limit_force = true;
-            cfg.max_overlap_fraction = 0.05;
+            cfg.max_overlap_fraction = if D::D == 3 { 0.05 } else { 0.02 };
         }
         let mut w = World::new(cfg, table, vec![mat, mat]);
         let mut rng = crate::rng::Rng::new(11);
-        let (m, a) = (17, 0.00195);
-        for q in 0..m * m * m {
+        // (in 2D the spacing nearer the mean diameter: with four
+        // neighbours, the 3D spacing leaves nearly every pair overlapping
+        // and none sliding)
+        let (m, a) = if D::D == 3 {
+            (17usize, 0.00195)
+        } else {
+            (70, 0.00203)
+        };
+        for q in 0..m.pow(D::D as u32) {
             let c = [q % m, (q / m) % m, q / (m * m)];
-            let mut jitter = || 0.00003 * rng.normal();
-            let x = Vector3::new(
-                c[0] as f64 * a + jitter(),
-                c[1] as f64 * a + jitter(),
-                c[2] as f64 * a + jitter(),
-            );
-            let v = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.05;
-            let om = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 20.0;
+            let x = D::V::from_fn(|k| c[k] as f64 * a + 0.00003 * rng.normal());
+            let v = D::V::from_fn(|_| rng.normal()) * 0.05;
+            let om = D::A::from_fn(|_| rng.normal()) * 20.0;
             let species = if mixed {
                 (rng.uniform() < 0.5) as u32
             } else {
@@ -1089,24 +1090,25 @@ mod tests {
         w
     }
 
-    type V3s = Vec<Vector3<f64>>;
-
     /// The serial loop of the module's invariant, written out plainly over
     /// the list, on copies of the springs and flags.
     #[allow(clippy::type_complexity)]
-    fn serial<const HERTZ: bool>(
-        w: &World<Dim3>,
-    ) -> (V3s, V3s, V3s, Vec<u8>, Option<(usize, f64)>) {
+    fn serial<D: Dim, const HERTZ: bool>(
+        w: &World<D>,
+    ) -> (
+        Vec<D::V>,
+        Vec<D::A>,
+        Vec<D::V>,
+        Vec<u8>,
+        Option<(usize, f64)>,
+    ) {
         let n = w.len();
         let view = RoundView::of(w);
         let (mut hist, mut flags) = (w.hist.clone(), w.pflags.clone());
-        let (mut f, mut t) = (
-            vec![Vector3::<f64>::zeros(); n],
-            vec![Vector3::<f64>::zeros(); n],
-        );
-        let (mut spare, mut bad, mut opened) = (Vector3::<f64>::zeros(), None, 0.0);
+        let (mut f, mut t) = (vec![D::V::zero(); n], vec![D::A::zero(); n]);
+        let (mut spare, mut bad, mut opened) = (D::V::zero(), None, 0.0);
         for i in 0..n {
-            let (mut fo, mut to) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+            let (mut fo, mut to) = (D::V::zero(), D::A::zero());
             for k in w.nl.start[i] as usize..w.nl.start[i + 1] as usize {
                 let j = w.nl.j[k] as usize;
                 if let Some(h) = w.pair_kernel::<HERTZ, false, false>(
@@ -1132,27 +1134,26 @@ mod tests {
         (f, t, hist, flags, bad)
     }
 
-    fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
-        v.iter()
-            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
-            .collect()
+    fn bits<V: Vector>(v: &[V]) -> Vec<u64> {
+        V::flat(v).iter().map(|c| c.to_bits()).collect()
     }
 
     /// The pair pass gives the serial loop's forces, torques, springs,
     /// flags and first overlap report bit for bit with 1, 2 and 4 threads
     /// (1, 2 and 4 blocks, so with pairs crossing blocks), for both laws,
     /// one species or two, projected springs or turned ones with the normal
-    /// force clipped, with the kept pairs in lanes (`world::round_lanes`)
-    /// and through the scalar kernel.
+    /// force clipped, in 3D with the kept pairs in lanes
+    /// (`world::round_lanes`) and through the scalar kernel, in 2D (no
+    /// lanes there) through the scalar kernel.
     #[test]
     fn pair_pass_is_the_serial_loop_for_any_thread_count() {
-        fn check<const HERTZ: bool>(law: LawKind, mixed: bool, rotate: bool) {
+        fn check<D: Dim, const HERTZ: bool>(law: LawKind, mixed: bool, rotate: bool) {
             let state = rayon::ThreadPoolBuilder::new()
                 .num_threads(1)
                 .build()
                 .unwrap()
                 .install(|| {
-                    let mut w = lattice(law, mixed, rotate);
+                    let mut w = lattice::<D>(law, mixed, rotate);
                     w.cfg.max_overlap_fraction = 0.4;
                     // springs to carry, some sliding, some contacts opened
                     for _ in 0..40 {
@@ -1162,32 +1163,35 @@ mod tests {
                 });
             // the state, spread by 1 % so that some contacts open in the
             // pass (their springs to clear), as every run below sees it
-            let spread = |w: &mut World<Dim3>| {
+            let spread = |w: &mut World<D>| {
                 w.restore_state(&state).unwrap();
-                w.x.iter_mut().for_each(|x| *x *= 1.01);
+                w.x.iter_mut().for_each(|x| *x = *x * 1.01);
             };
-            let mut reference = lattice(law, mixed, rotate);
+            let mut reference = lattice::<D>(law, mixed, rotate);
             spread(&mut reference);
             let touching = reference.pflags.iter().filter(|&&f| f & 1 != 0).count();
             let sliding = reference.pflags.iter().filter(|&&f| f & 2 != 0).count();
             let pairs = reference.nl.pairs();
             assert!(
                 touching > pairs / 10 && touching < pairs && sliding > 0,
-                "{touching} touching, {sliding} sliding of {pairs} pairs"
+                "{}D: {touching} touching, {sliding} sliding of {pairs} pairs",
+                D::D
             );
-            let (f, t, hist, flags, bad) = serial::<HERTZ>(&reference);
+            let (f, t, hist, flags, bad) = serial::<D, HERTZ>(&reference);
             let opened = (reference.pflags.iter().zip(&flags))
                 .filter(|&(&a, &b)| a != 0 && b == 0)
                 .count();
             assert!(opened > 0 && opened < touching, "{opened} contacts opened");
             assert_eq!(bad.is_some(), rotate, "the overlap limit's test");
-            for scalar in [false, true] {
+            // (2D has the scalar kernel only: BENCHMARKS.md, session 27)
+            let kernels: &[bool] = if D::D == 3 { &[false, true] } else { &[true] };
+            for &scalar in kernels {
                 for threads in [1, 2, 4] {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(threads)
                         .build()
                         .unwrap();
-                    let mut w = lattice(law, mixed, rotate);
+                    let mut w = lattice::<D>(law, mixed, rotate);
                     spread(&mut w);
                     crate::world::force_scalar_round(scalar);
                     let (b, _) = pool.install(|| w.pair_forces::<HERTZ, false, false>());
@@ -1195,7 +1199,8 @@ mod tests {
                     assert_eq!(w.plan.pb.len(), threads + 1);
                     assert_eq!(w.plan.remote.is_empty(), threads == 1);
                     let what = format!(
-                        "{law:?}, mixed {mixed}, rotate {rotate}, scalar {scalar}, {threads} threads"
+                        "{}D, {law:?}, mixed {mixed}, rotate {rotate}, scalar {scalar}, {threads} threads",
+                        D::D
                     );
                     assert!(bits(&w.f) == bits(&f), "forces, {what}");
                     assert!(bits(&w.t) == bits(&t), "torques, {what}");
@@ -1215,10 +1220,14 @@ mod tests {
                 }
             }
         }
-        check::<false>(LawKind::Linear, true, false);
-        check::<false>(LawKind::Linear, false, false);
-        check::<false>(LawKind::Linear, true, true);
-        check::<true>(LawKind::HertzMindlin, true, false);
-        check::<true>(LawKind::HertzMindlin, false, true);
+        check::<Dim3, false>(LawKind::Linear, true, false);
+        check::<Dim3, false>(LawKind::Linear, false, false);
+        check::<Dim3, false>(LawKind::Linear, true, true);
+        check::<Dim3, true>(LawKind::HertzMindlin, true, false);
+        check::<Dim3, true>(LawKind::HertzMindlin, false, true);
+        check::<Dim2, false>(LawKind::Linear, true, false);
+        check::<Dim2, false>(LawKind::Linear, false, true);
+        check::<Dim2, true>(LawKind::HertzMindlin, true, false);
+        check::<Dim2, true>(LawKind::HertzMindlin, false, true);
     }
 }

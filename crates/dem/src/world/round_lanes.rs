@@ -12,7 +12,7 @@
 //! open, round world, in its order, both sides of every branch (touching or
 //! not, sliding or sticking) computed and one kept, so each pair's force,
 //! torques, spring, flags and overlap report are bitwise the scalar kernel's
-//! (test `round_lanes_give_the_scalar_kernel_bits`). The row sums are then
+//! (test `pair_pass_is_the_serial_loop_for_any_thread_count`). The row sums are then
 //! taken in pair order by `rows_local`, as the serial loop takes them.
 
 use super::World;

@@ -8,9 +8,9 @@
 //! scalar kernel's operations (`World::shaped_kernel`, `shape::
 //! segment_contacts`, `contact::contact_force`) in the same order, so each
 //! pair's force, torques, springs and flags are bitwise those of the scalar
-//! kernel (test `lanes_give_the_scalar_kernel_bits`), and the block's sums
-//! are then taken in the serial pair order, which keeps the pair pass's
-//! invariant (module `pairs`).
+//! kernel (test `lanes_and_scalar_shaped_kernels_give_the_same_bits`), and
+//! the block's sums are then taken in the serial pair order, which keeps the
+//! pair pass's invariant (module `pairs`).
 //!
 //! A window of rows is done in three sweeps: (1) the cheap screen (bounding
 //! circles, then the segment-to-line bound) of every shaped local pair, the
