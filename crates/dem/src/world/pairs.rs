@@ -224,6 +224,17 @@ impl<'a, D: Dim> RoundView<'a, D> {
     pub(super) fn row(&self, i: usize) -> (D::V, f64) {
         (self.x[i], self.r[i])
     }
+
+    /// [`RoundView::row`] without the bounds checks (the flat screen reads
+    /// it for every listed pair).
+    ///
+    /// # Safety
+    /// `i < x.len()` (= `r.len()`).
+    #[inline(always)]
+    pub(super) unsafe fn row_unchecked(&self, i: usize) -> (D::V, f64) {
+        debug_assert!(i < self.x.len() && i < self.r.len());
+        unsafe { (*self.x.get_unchecked(i), *self.r.get_unchecked(i)) }
+    }
 }
 
 impl<D: Dim> World<D> {
@@ -587,12 +598,14 @@ impl<D: Dim> World<D> {
                     let mut n = 0usize;
                     for k in q..qe {
                         // SAFETY: k < k_end ≤ rows.len(), js.len(); k − kbase <
-                        // flags.len() (asserted); n ≤ k − q < WINDOW.
+                        // flags.len() (asserted); n ≤ k − q < WINDOW; the row
+                        // i of a listed pair is below len() (list invariant).
                         unsafe {
                             let i = *rows.get_unchecked(k) as usize;
                             let j = *js.get_unchecked(k) as usize;
                             let was = *flags.get_unchecked(k - kbase);
-                            let (d, _, rs) = self.separation::<PERIODIC>(&view, view.row(i), j);
+                            let (d, _, rs) =
+                                self.separation::<PERIODIC>(&view, view.row_unchecked(i), j);
                             // (the kernel's test: a NaN distance is evaluated)
                             let near = !(d.norm2() >= rs * rs);
                             // (a shaped world's rows, here only without the
